@@ -1,0 +1,1 @@
+"""rotor_control: control laws (pure cores) and controller nodes."""

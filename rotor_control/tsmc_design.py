@@ -1,0 +1,123 @@
+"""Terminal (third-order) sliding mode design and law of Ekbote et al., Section 4.
+
+From the linearisation ``z' = A z + B v`` about hover (``z = x - x*``, ``v = tau
+- tau*``), two sliding functions ``s_i = C_i^T z`` with ``C_i`` in the left null
+space of ``[B AB]`` have relative degree 3; in the Brunovsky coordinates
+``xi = (s1, s1', s1'', s2, s2', s2'')`` the loop is two triple integrators (7),
+stabilised in finite time by the homogeneous law (8).
+
+Departures from the print (errata.md): the printed (6) has a sign slip; the
+law used is ``v = (CA^2B)^-1 (v_ft - CA^3 z)``, which gives ``s^(3) = v_ft``.
+Law (8) is read with each channel's own Brunovsky coordinates and every
+fractional power as a signed power ``sign(x)|x|^a``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotor_plant.errors import ConfigError
+from rotor_plant.paramspec import spec
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TsmcGains:
+    """Gains of the finite-time law (8) (paper, Section 5)."""
+
+    l21: float = spec(1.6, "law (8), channel 1, inner gain [-]", positive=True)
+    l22: float = spec(1.2, "law (8), channel 2, inner gain [-]", positive=True)
+    l31: float = spec(6.0, "law (8), channel 1, outer gain [-]", positive=True)
+    l32: float = spec(8.0, "law (8), channel 2, outer gain [-]", positive=True)
+
+
+@dataclass(frozen=True)
+class TsmcDesign:
+    """The computed design.
+
+    Attributes
+    ----------
+    C : ndarray, shape (2, 6)
+        Rows ``C1^T``, ``C2^T``: orthonormal basis of the left null space of [B AB].
+    CA2B : ndarray, shape (2, 2)
+    CA3 : ndarray, shape (2, 6)
+    T : ndarray, shape (6, 6)
+        ``xi = T z``: rows ``C1, C1 A, C1 A^2, C2, C2 A, C2 A^2``.
+    """
+
+    C: Array
+    CA2B: Array
+    CA3: Array
+    T: Array
+
+
+def design_tsmc(A: Array, B: Array) -> TsmcDesign:
+    """Compute C1, C2, CA^2B and the Brunovsky transform from ``A`` (6x6), ``B`` (6x2).
+
+    The left null space comes from the SVD of ``[B AB]`` (the last two left
+    singular vectors), as in the paper. Its basis is unique only up to a
+    rotation; the SVD's is kept, with rows ordered so that ``C1`` is the
+    pitch-dominant one and signs chosen so that the pitch (``C1``) and yaw
+    (``C2``) entries are negative, the paper's convention.
+
+    Raises
+    ------
+    ConfigError
+        If ``A``/``B`` have the wrong shape, ``[B AB]`` has not full column
+        rank, or ``CA^2B`` is singular (the pair is not controllable).
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if A.shape != (6, 6) or B.shape != (6, 2):
+        raise ConfigError(f"TSMC design needs A 6x6 and B 6x2, got {A.shape} and {B.shape}")
+    M = np.hstack([B, A @ B])
+    U, S, _ = np.linalg.svd(M)
+    if S[-1] <= 1e-12 * S[0]:
+        raise ConfigError(f"[B AB] is rank deficient (singular values {S}): no 2-D left "
+                          "null space of the required kind")
+    C = U[:, 4:].T.copy()
+    if abs(C[1, 0]) > abs(C[0, 0]):
+        C = C[::-1].copy()
+    for i in range(2):
+        if C[i, i] > 0:
+            C[i] = -C[i]
+    CA2B = C @ A @ A @ B
+    if abs(np.linalg.det(CA2B)) < 1e-9 * np.linalg.norm(CA2B) ** 2:
+        raise ConfigError(f"CA^2B is singular ({CA2B.tolist()}): the design does not exist")
+    T = np.vstack([C[0], C[0] @ A, C[0] @ A @ A, C[1], C[1] @ A, C[1] @ A @ A])
+    return TsmcDesign(C=C, CA2B=CA2B, CA3=C @ A @ A @ A, T=T)
+
+
+def signed_power(x: float, a: float) -> float:
+    """``sign(x) |x|^a``."""
+    return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
+
+
+def finite_time_input(x1: float, x2: float, x3: float, l2: float, l3: float) -> float:
+    """One channel of law (8): finite-time stabiliser of a triple integrator.
+
+    ``v = -l3 sig(l2 sig(x1^5 + sig(x2)^(45/7))^(1/9) + x3)^(3/5)``; homogeneous
+    with weights (1, 7/9, 5/9) and degree -2/9, so the settling time from
+    ``(lam x1, lam^(7/9) x2, lam^(5/9) x3)`` is ``lam^(2/9)`` times that from
+    ``(x1, x2, x3)``.
+    """
+    inner = signed_power(x1**5 + signed_power(x2, 45.0 / 7.0), 1.0 / 9.0)
+    return -l3 * signed_power(l2 * inner + x3, 3.0 / 5.0)
+
+
+def finite_time_law(xi: Array, gains: TsmcGains) -> Array:
+    """Law (8) on both channels: ``v_ft`` (shape (2,)) from ``xi`` (shape (6,))."""
+    return np.array([finite_time_input(xi[0], xi[1], xi[2], gains.l21, gains.l31),
+                     finite_time_input(xi[3], xi[4], xi[5], gains.l22, gains.l32)])
+
+
+def tsmc_input(design: TsmcDesign, gains: TsmcGains, z: Array) -> tuple[Array, Array]:
+    """Torque deviation ``v`` (shape (2,), N m) and ``xi`` (shape (6,)) for state deviation ``z``."""
+    xi = design.T @ z
+    v = np.linalg.solve(design.CA2B, finite_time_law(xi, gains) - design.CA3 @ z)
+    return v, xi

@@ -1,0 +1,1 @@
+"""rotor_ident: recursive least-squares identification (pure cores) and its node."""

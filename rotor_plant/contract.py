@@ -1,0 +1,46 @@
+"""The topic contract between a plant (emulator, bag replay, real-rig driver)
+and the controllers: names, joint order, units. Documented in docs/contract.md.
+
+Plain data, no ROS import: the nodes, the tests and the review tools read the
+same definitions, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+TOPIC_ENCODERS = "encoders"
+TOPIC_TACHOMETERS = "tachometers"
+TOPIC_MOTOR_VOLTAGE = "motor_voltage"
+TOPIC_DIAGNOSTICS = "diagnostics"
+
+# Depth of every contract topic's history. All contract topics are RELIABLE,
+# KEEP_LAST, VOLATILE: lock-step depends on no sample being dropped, and a
+# best-effort subscriber (a viewer) still matches a reliable publisher.
+QOS_DEPTH = 10
+
+
+@dataclass(frozen=True)
+class RigContract:
+    """What one rig's plant offers and takes.
+
+    Attributes
+    ----------
+    namespace : str
+        Default namespace of the rig's nodes and topics.
+    encoder_joints : tuple of str
+        ``JointState.name`` of ``encoders``; ``position`` in rad, in this order.
+    tacho_joints : tuple of str
+        ``JointState.name`` of ``tachometers``; ``velocity`` in rad/s (empty: none).
+    command_names : tuple of str
+        Meaning of ``motor_voltage`` ``data`` entries, volts, in this order.
+    """
+
+    namespace: str
+    encoder_joints: tuple[str, ...]
+    tacho_joints: tuple[str, ...]
+    command_names: tuple[str, ...]
+
+
+TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"))
+HELI3DOF = RigContract("/heli3dof", ("elevation", "pitch", "travel"), (), ("front", "back"))

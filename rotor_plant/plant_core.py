@@ -1,0 +1,141 @@
+"""Sampling, command safety and watchdog of a plant, free of ROS.
+
+:class:`PlantCore` is what a plant node and the offline simulator share, so
+that a lock-step run over DDS and a ``rotor_sim`` run take the very same
+arithmetic path (same step sizes, same noise draws) and give the same
+trajectory for the same seed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+from typing import Protocol
+
+
+class Rig(Protocol):
+    """What the core needs from a rig model (TRMS, helicopter)."""
+
+    t: float
+    voltage: tuple[float, float]
+
+    def set_voltage(self, a: float, b: float) -> bool: ...
+
+    def advance(self, dt: float, max_step: float) -> None: ...
+
+
+@dataclass
+class Counters:
+    """What a plant counts and reports in ``diagnostics``."""
+
+    commands_valid: int = 0
+    rejected_nonfinite: int = 0
+    rejected_length: int = 0
+    clamped: int = 0
+    watchdog_trips: int = 0
+    lockstep_timeouts: int = 0
+    missed_samples: int = 0
+    samples: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        """Counter name to value."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+class PlantCore:
+    """A rig driven by commands and sampled at a fixed period.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig model (owns state, time and voltage).
+    n_inputs : int
+        Number of entries a command must have.
+    sample_period, max_step, command_timeout, stop_after : float
+        Seconds of rig time; ``stop_after = 0`` means never.
+    """
+
+    def __init__(self, rig: Rig, n_inputs: int, sample_period: float, max_step: float,
+                 command_timeout: float, stop_after: float = 0.0) -> None:
+        self.rig = rig
+        self.n_inputs = n_inputs
+        self.sample_period = sample_period
+        self.max_step = max_step
+        self.command_timeout = command_timeout
+        self.stop_after = stop_after
+        self.counters = Counters()
+        self.k = 0                         # index of the next sample
+        self.last_command_t = -math.inf
+        self.watchdog_active = True        # motors off until the first valid command
+        self.finished = False
+
+    @property
+    def next_sample(self) -> float:
+        """Rig time [s] of the next sample (k Ts, not accumulated: no drift)."""
+        return self.k * self.sample_period
+
+    def command(self, values: Sequence[float]) -> str:
+        """Apply a motor command; return ``ok``, ``clamped`` or why it was rejected.
+
+        A rejected command is never integrated: the previous voltage stays.
+        """
+        if len(values) != self.n_inputs:
+            self.counters.rejected_length += 1
+            return "rejected_length"
+        if not all(isinstance(v, float) and math.isfinite(v) for v in values):
+            self.counters.rejected_nonfinite += 1
+            return "rejected_nonfinite"
+        if self.finished:
+            return "finished"
+        self.counters.commands_valid += 1
+        self.last_command_t = self.rig.t
+        self.watchdog_active = False
+        if self.rig.set_voltage(values[0], values[1]):
+            self.counters.clamped += 1
+            return "clamped"
+        return "ok"
+
+    def _watchdog(self) -> None:
+        if not self.watchdog_active and self.rig.t - self.last_command_t > self.command_timeout:
+            self.watchdog_active = True
+            self.counters.watchdog_trips += 1
+            self.rig.set_voltage(0.0, 0.0)
+
+    def _integrate_to(self, target: float) -> None:
+        self.rig.advance(target - self.rig.t, self.max_step)
+        self._watchdog()
+        if self.stop_after > 0 and self.rig.t >= self.stop_after - 1e-12:
+            self.finished = True
+            self.rig.set_voltage(0.0, 0.0)
+
+    def take_sample(self, on_sample: Callable[[float], None]) -> None:
+        """Call ``on_sample(t)`` for the sample due now and schedule the next one."""
+        on_sample(self.next_sample)
+        self.counters.samples += 1
+        self.k += 1
+
+    def advance_to(self, target: float, on_sample: Callable[[float], None]) -> None:
+        """Integrate to rig time ``target``, sampling at every sample instant passed.
+
+        Real-time mode: ``target`` is where the wall clock says the rig is. A
+        stall longer than one sample does not produce a burst of stale samples:
+        the missed ones are skipped and counted.
+        """
+        missed = math.floor((target - self.next_sample) / self.sample_period + 1e-9)
+        if missed > 1:
+            self.counters.missed_samples += missed - 1
+            self.k += missed - 1
+        while not self.finished and self.next_sample <= target + 1e-12:
+            if self.next_sample > self.rig.t:
+                self._integrate_to(self.next_sample)
+            if not self.finished:
+                self.take_sample(on_sample)
+        if not self.finished and target > self.rig.t:
+            self._integrate_to(target)
+
+    def step_sample(self, on_sample: Callable[[float], None]) -> None:
+        """Lock-step: integrate to the next sample instant and take that sample."""
+        self._integrate_to(self.next_sample)
+        if not self.finished:
+            self.take_sample(on_sample)

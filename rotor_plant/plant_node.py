@@ -1,0 +1,189 @@
+"""Plant-node machinery shared by every emulated rig.
+
+A :class:`PlantNode` owns the timers, the topics and the safety logic
+(validation of commands, clamping, watchdog, lock-step handshake) and calls a
+pure rig core through :class:`RigBackend`. The physics never runs inside a
+message conversion: the node only decides *when* the core advances.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rotor_plant import contract
+from rotor_plant.errors import ConfigError
+from rotor_plant.paramspec import spec
+from rotor_plant.plant_core import PlantCore, Rig
+from rotor_plant.ros_common import contract_qos
+from rotor_plant.ros_params import declare_and_load
+
+
+@dataclass(frozen=True)
+class PlantNodeParams:
+    """Timing and safety parameters of a plant node."""
+
+    mode: str = spec("realtime", "realtime: integrate against the wall clock; lockstep: "
+                     "advance one sample per answered command, publish /clock",
+                     choices=("realtime", "lockstep"))
+    plant_rate: float = spec(1000.0, "integration rate [Hz] (RK4 step <= 1/plant_rate)",
+                             low=10.0, high=100000.0)
+    sensor_rate: float = spec(500.0, "sensor sample rate [Hz]", low=1.0, high=10000.0)
+    command_timeout: float = spec(0.1, "watchdog: motors off after this long without a "
+                                  "valid command [s]", low=0.001, high=60.0)
+    lockstep_timeout: float = spec(1.0, "lock-step: advance anyway after this long "
+                                   "(wall time) without a command [s]", low=0.001, high=3600.0)
+    diagnostics_rate: float = spec(2.0, "diagnostics rate [Hz]", low=0.1, high=100.0)
+    seed: int = spec(0, "seed of the sensor-noise generator", low=0, high=2**63 - 1)
+    stop_after: float = spec(0.0, "end the run after this much rig time [s]: motors off, "
+                             "final diagnostics, node exits; 0 = run until stopped",
+                             low=0.0, high=1e7)
+
+    def __post_init__(self) -> None:
+        if self.sensor_rate > self.plant_rate:
+            raise ConfigError(f"parameter 'sensor_rate' = {self.sensor_rate:g}: expected at "
+                              f"most plant_rate = {self.plant_rate:g}")
+
+
+class PlantNode(Node):
+    """A rig exposed on the topic contract.
+
+    Parameters
+    ----------
+    name : str
+        Node name.
+    rig_contract : contract.RigContract
+    rig_params_cls : type
+        The rig's parameter dataclass (its fields are the node's other parameters).
+    make_rig : callable
+        ``make_rig(rig_params, rng) -> rig`` (a :class:`rotor_plant.plant_core.Rig`).
+    publish_sample : callable
+        ``publish_sample(node, rig, stamp)``: reads the sensors and publishes them.
+    """
+
+    def __init__(self, name: str, rig_contract: contract.RigContract, rig_params_cls: type,
+                 make_rig: Callable[[Any, np.random.Generator], Rig],
+                 publish_sample: Callable[[PlantNode, Any, TimeMsg], None]) -> None:
+        super().__init__(name, namespace=rig_contract.namespace,
+                         automatically_declare_parameters_from_overrides=True)
+        self.params, self.rig_params = declare_and_load(
+            self, [(PlantNodeParams, ""), (rig_params_cls, "")])
+        self.contract = rig_contract
+        p = self.params
+        self.rig = make_rig(self.rig_params, np.random.default_rng(p.seed))
+        self.core = PlantCore(self.rig, len(rig_contract.command_names), 1.0 / p.sensor_rate,
+                              1.0 / p.plant_rate, p.command_timeout, p.stop_after)
+        self._publish_sample = publish_sample
+        self.lockstep = p.mode == "lockstep"
+        self.done = False
+        qos = contract_qos()
+        self.pub_encoders = self.create_publisher(JointState, contract.TOPIC_ENCODERS, qos)
+        self.pub_tacho = (self.create_publisher(JointState, contract.TOPIC_TACHOMETERS, qos)
+                          if rig_contract.tacho_joints else None)
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
+                                 self._on_command, qos)
+        self.create_timer(1.0 / p.diagnostics_rate, self.publish_diagnostics)
+        self.t0_ns = 0
+        if self.lockstep:
+            self.pub_clock = self.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+            self.started = False
+            self.waiting_since = 0.0
+            self.create_timer(0.01, self._lockstep_tick)
+        else:
+            self.t0_ns = self.get_clock().now().nanoseconds
+            self.last_wall_ns = self.t0_ns
+            self.create_timer(1.0 / p.plant_rate, self._realtime_tick)
+        self.get_logger().info(
+            f"plant up: mode {p.mode}, plant {p.plant_rate:g} Hz, sensors {p.sensor_rate:g} Hz")
+
+    # ----------------------------------------------------------------- commands
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self.core.command([float(v) for v in msg.data])
+        if self.lockstep and self.started and not self.core.finished:
+            # Any command, valid or not, answers the sample in flight: the
+            # handshake must not stall on a bad message (it was counted).
+            self._lockstep_advance()
+
+    # ------------------------------------------------------------------ samples
+    def _stamp(self, t: float) -> TimeMsg:
+        ns = int(round(t * 1e9)) + self.t0_ns
+        return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+    def _on_sample(self, t: float) -> None:
+        if self.lockstep:
+            self.pub_clock.publish(Clock(clock=self._stamp(t)))
+        self._publish_sample(self, self.rig, self._stamp(t))
+
+    def _finish_if_done(self) -> None:
+        if self.core.finished and not self.done:
+            self.done = True
+            self.publish_diagnostics()
+            self.get_logger().info(f"run finished at rig time {self.rig.t:.3f} s")
+
+    def _realtime_tick(self) -> None:
+        if self.core.finished:
+            return
+        now = self.get_clock().now().nanoseconds
+        dt = (now - self.last_wall_ns) * 1e-9
+        self.last_wall_ns = now
+        self.core.advance_to(self.rig.t + dt, self._on_sample)
+        self._finish_if_done()
+
+    def _lockstep_tick(self) -> None:
+        if self.core.finished:
+            return
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if not self.started:
+            # Wait for a controller: someone must answer the samples.
+            if (self.count_publishers(self.resolve_topic_name(contract.TOPIC_MOTOR_VOLTAGE)) > 0
+                    and self.pub_encoders.get_subscription_count() > 0):
+                self.started = True
+                self.core.take_sample(self._on_sample)
+                self.waiting_since = now
+            return
+        if now - self.waiting_since > self.params.lockstep_timeout:
+            self.core.counters.lockstep_timeouts += 1
+            self._lockstep_advance()
+
+    def _lockstep_advance(self) -> None:
+        self.core.step_sample(self._on_sample)
+        self.waiting_since = self.get_clock().now().nanoseconds * 1e-9
+        self._finish_if_done()
+
+    # -------------------------------------------------------------- diagnostics
+    def diagnostic_values(self) -> dict[str, str]:
+        """Key-values of the plant's diagnostic status."""
+        core = self.core
+        out = {"mode": self.params.mode, "rig_time": f"{self.rig.t:.6f}",
+               "finished": str(core.finished).lower(),
+               "watchdog_active": str(core.watchdog_active).lower()}
+        out.update({k: str(v) for k, v in core.counters.as_dict().items()})
+        out.update({f"voltage_{n}": f"{x:.6f}"
+                    for n, x in zip(self.contract.command_names, self.rig.voltage)})
+        return out
+
+    def publish_diagnostics(self) -> None:
+        """Publish the plant status on ``diagnostics``."""
+        level, message = DiagnosticStatus.OK, "running"
+        if self.core.finished:
+            message = "run finished"
+        elif self.core.watchdog_active:
+            level, message = DiagnosticStatus.WARN, "motors off: no valid command (watchdog)"
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: plant",
+                                  message=message, hardware_id="emulator",
+                                  values=[KeyValue(key=k, value=x)
+                                          for k, x in self.diagnostic_values().items()])
+        msg = DiagnosticArray(statuses=[status])
+        msg.header.stamp = self._stamp(self.rig.t)
+        self.pub_diag.publish(msg)

@@ -1,0 +1,67 @@
+"""ROS helpers shared by every node of the project: contract QoS, message
+construction, and the standard ``main()`` loop."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import rclpy
+import rclpy.executors
+from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from rotor_plant import contract
+from rotor_plant.errors import ConfigError
+
+
+def contract_qos(depth: int = contract.QOS_DEPTH) -> QoSProfile:
+    """QoS of every contract topic: reliable, keep-last ``depth``, volatile."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def joint_state(names: Sequence[str], stamp: TimeMsg, position: Sequence[float] = (),
+                velocity: Sequence[float] = ()) -> JointState:
+    """A JointState of the contract (no effort)."""
+    msg = JointState(name=list(names), position=list(position), velocity=list(velocity))
+    msg.header.stamp = stamp
+    return msg
+
+
+def run_node(make: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Standard ``main()`` of our nodes: init, spin, clean exit.
+
+    A :class:`ConfigError` at start-up is one clear line and exit code 2.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = make()
+        executor = _executor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.1)
+    except ConfigError as err:
+        rclpy.logging.get_logger("rotor_rig").fatal(f"refusing to start: {err}")
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+def _executor() -> rclpy.executors.Executor:
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:  # older rclpy: fall back to the standard executor
+        return rclpy.executors.SingleThreadedExecutor()
+    return EventsExecutor()

@@ -1,0 +1,246 @@
+"""The emulated TRMS rig: model, motors, stops, sensors and disturbances.
+
+:class:`TrmsRig` is the pure core behind ``trms_node`` and ``rotor_sim``: it
+takes control voltages, integrates the model with fixed-step RK4, and gives
+the sensor readings the real rig gives (quantised incremental encoders zeroed
+at start-up, noisy tachometers). No ROS here; time is passed in explicitly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rotor_plant.dc_motor import MotorParams, motor_torque
+from rotor_plant.errors import ConfigError
+from rotor_plant.paramspec import spec
+from rotor_plant.trms_model import (
+    TrmsModel,
+    TrmsModelParams,
+    Vector,
+    accelerations,
+    hover_point,
+    rest_pitch,
+)
+
+
+@dataclass(frozen=True)
+class LimitParams:
+    """Mechanical stops. The paper keeps both angles in (-pi/2, pi/2) (Section 5)."""
+
+    pitch_min: float = spec(-1.5, "pitch stop, lower [rad]", low=-math.pi / 2, high=0.0)
+    pitch_max: float = spec(1.5, "pitch stop, upper [rad]", low=0.0, high=math.pi / 2)
+    yaw_min: float = spec(-1.5, "yaw stop, lower [rad]", low=-math.pi, high=0.0)
+    yaw_max: float = spec(1.5, "yaw stop, upper [rad]", low=0.0, high=math.pi)
+
+
+@dataclass(frozen=True)
+class EncoderParams:
+    """Incremental encoders on pitch and yaw."""
+
+    pitch_counts_per_rev: int = spec(4096, "pitch encoder resolution [counts/rev]",
+                                     low=1, high=2**24)
+    yaw_counts_per_rev: int = spec(4096, "yaw encoder resolution [counts/rev]",
+                                   low=1, high=2**24)
+    zero_at_startup: bool = spec(True, "encoders read zero at the start-up pose, as "
+                                 "incremental encoders do; false: absolute model angles")
+
+
+@dataclass(frozen=True)
+class TachoParams:
+    """Tachometers on both rotors (reported in rad/s)."""
+
+    main_gain: float = spec(1.0, "main tachometer gain (1 = ideal) [-]", positive=True)
+    tail_gain: float = spec(1.0, "tail tachometer gain (1 = ideal) [-]", positive=True)
+    noise_std: float = spec(0.5, "white noise on each tachometer reading, std [rad/s]", low=0.0)
+
+
+@dataclass(frozen=True)
+class DisturbanceParams:
+    """Torques a user applies to the beam (the paper's Figs. 2 and 3 knock it by hand)."""
+
+    pitch: tuple[float, ...] = spec((), "torque pulses on pitch: flat triplets "
+                                    "[start s, duration s, torque N m, ...]")
+    yaw: tuple[float, ...] = spec((), "torque pulses on yaw: flat triplets "
+                                  "[start s, duration s, torque N m, ...]")
+    cable_stiffness: float = spec(0.0, "flat-cable torque on yaw, -k (yaw - yaw_0) [N m/rad] "
+                                  "(Section 5 mentions it; 0 = off)", low=0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("pitch", "yaw"):
+            pulses = getattr(self, name)
+            if len(pulses) % 3:
+                raise ConfigError(f"parameter 'disturbance.{name}' has {len(pulses)} numbers: "
+                                  "expected triplets [start, duration, torque, ...]")
+            if any(d < 0 for d in pulses[1::3]):
+                raise ConfigError(f"parameter 'disturbance.{name}': durations must be >= 0")
+
+
+@dataclass(frozen=True)
+class InitialParams:
+    """Pose at start-up."""
+
+    at_rest: bool = spec(True, "start at rest on gravity's pitch, rotors stopped "
+                         "(as a rig is switched on); false: use the values below")
+    pitch: float = spec(0.0, "initial pitch [rad] (when at_rest is false)",
+                        low=-math.pi / 2, high=math.pi / 2)
+    yaw: float = spec(0.0, "initial yaw [rad] (when at_rest is false)",
+                      low=-math.pi, high=math.pi)
+    rotors_at_hover: bool = spec(False, "start the rotors at the hover speeds "
+                                 "(when at_rest is false)")
+
+
+@dataclass(frozen=True)
+class TrmsRigParams:
+    """Everything the emulated rig needs, as one frozen tree (config/trms.yaml)."""
+
+    model: TrmsModelParams = field(default_factory=TrmsModelParams)
+    motor_main: MotorParams = field(default_factory=MotorParams)
+    motor_tail: MotorParams = field(default_factory=lambda: MotorParams(amplifier_gain=6.5))
+    limits: LimitParams = field(default_factory=LimitParams)
+    encoders: EncoderParams = field(default_factory=EncoderParams)
+    tachometers: TachoParams = field(default_factory=TachoParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    initial: InitialParams = field(default_factory=InitialParams)
+
+
+@dataclass(frozen=True)
+class TrmsReading:
+    """One sensor sample as the rig reports it."""
+
+    t: float
+    pitch: float
+    yaw: float
+    main_speed: float
+    tail_speed: float
+
+
+def _pulse_torque(pulses: tuple[float, ...], t: float) -> float:
+    total = 0.0
+    for k in range(0, len(pulses), 3):
+        start, dur, torque = pulses[k], pulses[k + 1], pulses[k + 2]
+        if start <= t < start + dur:
+            total += torque
+    return total
+
+
+class TrmsRig:
+    """The rig's state and its evolution under control voltages.
+
+    Parameters
+    ----------
+    params : TrmsRigParams
+    rng : numpy.random.Generator
+        Source of the sensor noise (seeded by the caller).
+    """
+
+    def __init__(self, params: TrmsRigParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.model = TrmsModel(params.model)
+        self.rng = rng
+        self.t = 0.0
+        self.x = self.initial_state()
+        self.voltage = (0.0, 0.0)
+        self._zero = (0.0, 0.0)
+        if params.encoders.zero_at_startup:
+            self._zero = (float(self.x[0]), float(self.x[1]))
+        self._q = (2 * math.pi / params.encoders.pitch_counts_per_rev,
+                   2 * math.pi / params.encoders.yaw_counts_per_rev)
+        self._yaw0 = float(self.x[1])
+
+    def initial_state(self) -> Vector:
+        """Start-up state, shape (6,), from the ``initial`` parameters."""
+        ini = self.params.initial
+        if ini.at_rest:
+            return np.array([rest_pitch(self.model), 0.0, 0.0, 0.0, 0.0, 0.0])
+        speeds = (0.0, 0.0)
+        if ini.rotors_at_hover:
+            hp = hover_point(self.model)
+            speeds = (hp.omega_m, hp.omega_r)
+        return np.array([ini.pitch, ini.yaw, 0.0, 0.0, *speeds])
+
+    def saturate(self, main: float, tail: float) -> tuple[tuple[float, float], bool]:
+        """Clamp voltages to the motors' ranges; also say whether any was clamped."""
+        lm = self.params.motor_main.voltage_limit
+        lt = self.params.motor_tail.voltage_limit
+        out = (min(max(main, -lm), lm), min(max(tail, -lt), lt))
+        return out, out != (main, tail)
+
+    def external_torques(self, t: float, x: Vector) -> tuple[float, float]:
+        """Disturbance and cable torques on (pitch, yaw) [N m] at time ``t``."""
+        d = self.params.disturbance
+        yaw = _pulse_torque(d.yaw, t) - d.cable_stiffness * (float(x[1]) - self._yaw0)
+        return _pulse_torque(d.pitch, t), yaw
+
+    def derivative(self, t: float, x: Vector, voltage: tuple[float, float]) -> Vector:
+        """Full vector field with voltage inputs (motor model inside), shape (6,)."""
+        tau_m = motor_torque(self.params.motor_main, voltage[0], float(x[4]))
+        tau_r = motor_torque(self.params.motor_tail, voltage[1], float(x[5]))
+        ext = self.external_torques(t, x)
+        acc = accelerations(self.model, x, tau_m, tau_r, ext[0], ext[1])
+        return np.array([x[2], x[3], *acc])
+
+    def set_voltage(self, main: float, tail: float) -> bool:
+        """Hold new control voltages (zero-order hold); return True if clamped.
+
+        The caller guarantees finite numbers (the node rejects the others).
+        """
+        self.voltage, clamped = self.saturate(main, tail)
+        return clamped
+
+    def advance(self, dt: float, max_step: float) -> None:
+        """Integrate ``dt`` seconds with RK4 steps of at most ``max_step``.
+
+        Stops are inelastic: an angle that would pass a stop is put on it and
+        its rate into the stop is zeroed (restitution 0), as the rig's rubber
+        stops do to first order.
+        """
+        if dt <= 0:
+            return
+        n = max(1, math.ceil(dt / max_step - 1e-9))
+        h = dt / n
+        for _ in range(n):
+            self._rk4(h)
+            self._apply_stops()
+
+    def _rk4(self, h: float) -> None:
+        t, x, v = self.t, self.x, self.voltage
+        k1 = self.derivative(t, x, v)
+        k2 = self.derivative(t + h / 2, x + h / 2 * k1, v)
+        k3 = self.derivative(t + h / 2, x + h / 2 * k2, v)
+        k4 = self.derivative(t + h, x + h * k3, v)
+        self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.t = t + h
+
+    def _apply_stops(self) -> None:
+        lim = self.params.limits
+        for i, lo, hi in ((0, lim.pitch_min, lim.pitch_max), (1, lim.yaw_min, lim.yaw_max)):
+            if self.x[i] < lo:
+                self.x[i] = lo
+                self.x[i + 2] = max(self.x[i + 2], 0.0)
+            elif self.x[i] > hi:
+                self.x[i] = hi
+                self.x[i + 2] = min(self.x[i + 2], 0.0)
+
+    def read(self) -> TrmsReading:
+        """Sample the sensors now (draws tachometer noise from the generator)."""
+        qp, qy = self._q
+        pitch = qp * math.floor((float(self.x[0]) - self._zero[0]) / qp + 0.5)
+        yaw = qy * math.floor((float(self.x[1]) - self._zero[1]) / qy + 0.5)
+        tp = self.params.tachometers
+        noise = self.rng.normal(0.0, tp.noise_std, 2) if tp.noise_std > 0 else (0.0, 0.0)
+        return TrmsReading(self.t, pitch, yaw, tp.main_gain * float(self.x[4]) + float(noise[0]),
+                           tp.tail_gain * float(self.x[5]) + float(noise[1]))
+
+    @property
+    def encoder_zero(self) -> tuple[float, float]:
+        """Model (pitch, yaw) [rad] at which the encoders read zero."""
+        return self._zero
+
+
+def replace_params(params: TrmsRigParams, **sections: object) -> TrmsRigParams:
+    """A copy of ``params`` with whole sections replaced (for sweeps and tests)."""
+    return dataclasses.replace(params, **sections)  # type: ignore[arg-type]
