@@ -1,0 +1,47 @@
+# Scenarios of the TRMS closed loop, used by `rig trms --scenario NAME` and
+# `rotor_sim trms --scenario NAME`. Each gives the run's duration, the time of
+# the event the summary measures settling from, and overrides of trms_node
+# parameters (dotted names, as in config/trms.yaml). The controller's encoder
+# offsets follow from the start-up pose (the encoders read zero there).
+pitch_disturbance:
+  description: >-
+    Paper Fig. 2: the beam hovers under control and is knocked in pitch
+    (a 0.25 N m torque pulse for 0.2 s at t = 2 s).
+  duration: 12.0
+  event_time: 2.0
+  plant:
+    initial.at_rest: false
+    initial.pitch: 0.0
+    initial.yaw: 0.0
+    initial.rotors_at_hover: true
+    disturbance.pitch: [2.0, 0.2, 0.25]
+yaw_disturbance:
+  description: >-
+    Paper Fig. 3: the beam hovers under control and is knocked in yaw
+    (a 0.12 N m torque pulse for 0.2 s at t = 2 s).
+  duration: 12.0
+  event_time: 2.0
+  plant:
+    initial.at_rest: false
+    initial.pitch: 0.0
+    initial.yaw: 0.0
+    initial.rotors_at_hover: true
+    disturbance.yaw: [2.0, 0.2, 0.12]
+start_offset:
+  description: >-
+    Start away from hover: the beam is released at pitch +0.3 rad and yaw
+    -0.3 rad with the rotors at hover speed; the controller brings it back.
+  duration: 12.0
+  event_time: 0.0
+  plant:
+    initial.at_rest: false
+    initial.pitch: 0.3
+    initial.yaw: -0.3
+    initial.rotors_at_hover: true
+from_rest:
+  description: >-
+    Switched on at rest (pitch on gravity's rest angle, about -0.54 rad, rotors
+    stopped); the controller lifts the beam to hover.
+  duration: 15.0
+  event_time: 0.0
+  plant: {}

@@ -1,0 +1,125 @@
+"""``tsmc_node``: terminal sliding mode controller of the TRMS, on the topic contract.
+
+    ros2 run rotor_plant tsmc_node --ros-args -r __ns:=/trms --params-file config/tsmc.yaml
+
+Subscribes ``encoders`` and ``tachometers``; for each sample (both topics
+with the same stamp) publishes ``motor_voltage`` and ``tsmc_state``, whose
+``name``/``position`` pairs are the sliding variables and the torque command
+(docs/contract.md). Works unchanged against the emulator in real-time or
+lock-step mode and against a real-rig driver.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rotor_control.tsmc_controller import TsmcController, TsmcOutput, TsmcParams
+from rotor_plant import contract
+from rotor_plant.ros_common import contract_qos, joint_state, run_node
+from rotor_plant.ros_params import declare_and_load
+
+TOPIC_STATE = "tsmc_state"
+STATE_NAMES = ("s1", "s1_dot", "s1_ddot", "s2", "s2_dot", "s2_ddot", "tau_main", "tau_tail",
+               "voltage_main", "voltage_tail", "saturated", "status")
+STATUS_CODES = {"ok": 0.0, "hold": 1.0, "safe": 2.0}
+
+
+def _stamp_s(msg: JointState) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _pick(msg: JointState, names: Sequence[str], field: str) -> list[float] | None:
+    values = getattr(msg, field)
+    try:
+        return [float(values[list(msg.name).index(n)]) for n in names]
+    except (ValueError, IndexError):
+        return None
+
+
+class TsmcNode(Node):
+    """Thin node around :class:`TsmcController`."""
+
+    def __init__(self) -> None:
+        c = contract.TRMS
+        super().__init__("tsmc_node", namespace=c.namespace,
+                         automatically_declare_parameters_from_overrides=True)
+        (self.params,) = declare_and_load(self, [(TsmcParams, "")])
+        self.ctrl = TsmcController(self.params)
+        self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
+                       "unpaired_samples": 0}
+        self._enc: JointState | None = None
+        self._tach: JointState | None = None
+        qos = contract_qos()
+        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE, qos)
+        self.pub_state = self.create_publisher(JointState, TOPIC_STATE, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
+        self.create_subscription(JointState, contract.TOPIC_TACHOMETERS, self._on_tacho, qos)
+        self.create_timer(0.5, self._publish_diagnostics)
+        self.last_status = "safe"
+        self.get_logger().info("TSMC controller up, waiting for samples")
+
+    def _on_encoders(self, msg: JointState) -> None:
+        if self._enc is not None:
+            # The tachometer sample of the pending encoder sample never came:
+            # run on the pending one with the last tachometer reading.
+            self.counts["unpaired_samples"] += 1
+            self._run(self._enc, self._tach)
+        self._enc = msg
+        self._try_pair()
+
+    def _on_tacho(self, msg: JointState) -> None:
+        self._tach = msg
+        self._try_pair()
+
+    def _try_pair(self) -> None:
+        if self._enc is not None and self._tach is not None and \
+                self._enc.header.stamp == self._tach.header.stamp:
+            enc, self._enc = self._enc, None
+            self._run(enc, self._tach)
+
+    def _run(self, enc: JointState, tach: JointState | None) -> None:
+        c = contract.TRMS
+        angles = _pick(enc, c.encoder_joints, "position")
+        speeds = _pick(tach, c.tacho_joints, "velocity") if tach is not None else None
+        t = _stamp_s(enc)
+        if angles is None or speeds is None:
+            out = self.ctrl.bad_sample(t)
+        else:
+            out = self.ctrl.step(t, angles[0], angles[1], speeds[0], speeds[1])
+        self._publish(enc, out)
+
+    def _publish(self, enc: JointState, out: TsmcOutput) -> None:
+        self.counts["samples"] += 1
+        self.counts["bad_samples"] += out.status != "ok"
+        self.counts["saturated_samples"] += out.saturated
+        self.last_status = out.status
+        self.pub_cmd.publish(Float64MultiArray(data=list(out.voltage)))
+        values = [*map(float, out.xi), *out.tau, *out.voltage, float(out.saturated),
+                  STATUS_CODES[out.status]]
+        self.pub_state.publish(joint_state(STATE_NAMES, enc.header.stamp, position=values))
+
+    def _publish_diagnostics(self) -> None:
+        level = DiagnosticStatus.OK if self.last_status == "ok" else DiagnosticStatus.WARN
+        values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
+        values.append(KeyValue(key="status", value=self.last_status))
+        msg = DiagnosticArray(statuses=[DiagnosticStatus(
+            level=level, name=f"{self.get_name()}: controller", message=self.last_status,
+            hardware_id="tsmc", values=values)])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Entry point of ``tsmc_node``."""
+    sys.exit(run_node(TsmcNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,92 @@
+"""The TRMS + TSMC closed loop in one process, with no ROS (``rotor_sim trms``).
+
+It runs the same plant core (:class:`PlantCore` around :class:`TrmsRig`) and
+the same controller core (:class:`TsmcController`) as the nodes, in the same
+order as the lock-step handshake over DDS: sample k, command answering k,
+integrate to sample k+1. Same scenario and seed, same trajectory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotor_control.tsmc_controller import TsmcController, TsmcParams
+from rotor_plant.metrics import regulation_summary
+from rotor_plant.paramspec import build
+from rotor_plant.plant_core import PlantCore
+from rotor_plant.plant_node import PlantNodeParams
+from rotor_plant.scenarios import Scenario
+from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
+
+# Columns of a recorded run, one row per sample.
+COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main", "voltage_tail",
+           "s1", "s2", "saturated")
+
+
+@dataclass(frozen=True)
+class TrmsRunSetup:
+    """Validated parameters of one closed-loop run."""
+
+    node: PlantNodeParams
+    rig: TrmsRigParams
+    tsmc: TsmcParams
+    scenario: Scenario
+    plant_flat: Mapping[str, Any]
+
+
+def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scenario: Scenario,
+              seed: int) -> TrmsRunSetup:
+    """Combine the config files, the scenario and the seed into one run's parameters.
+
+    The controller's encoder offsets are set to the start-up pose of the rig,
+    where its incremental encoders read zero (a lab does this calibration by
+    switching the rig on in a known pose).
+    """
+    flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
+    sections = {f.name for f in dataclasses.fields(TrmsRigParams)}
+    rig_flat = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
+    node_flat = {k: v for k, v in flat.items() if k not in rig_flat}
+    node = build(PlantNodeParams, node_flat)
+    rig = build(TrmsRigParams, rig_flat)
+    zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero
+    tsmc = build(TsmcParams, {**tsmc_flat, "pitch_offset": zero[0], "yaw_offset": zero[1]})
+    return TrmsRunSetup(node, rig, tsmc, scenario, flat)
+
+
+def run_closed_loop(setup: TrmsRunSetup) -> NDArray[np.float64]:
+    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
+    n = setup.node
+    rig = TrmsRig(setup.rig, np.random.default_rng(n.seed))
+    core = PlantCore(rig, 2, 1.0 / n.sensor_rate, 1.0 / n.plant_rate, n.command_timeout,
+                     setup.scenario.duration)
+    ctrl = TsmcController(setup.tsmc)
+    rows: list[tuple[float, ...]] = []
+    reading: list[TrmsReading] = []
+
+    def on_sample(t: float) -> None:
+        del t
+        reading.append(rig.read())
+
+    core.take_sample(on_sample)
+    while not core.finished:
+        r = reading.pop()
+        out = ctrl.step(r.t, r.pitch, r.yaw, r.main_speed, r.tail_speed)
+        rows.append((r.t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
+                     float(out.xi[0]), float(out.xi[3]), float(out.saturated)))
+        core.command(list(out.voltage))
+        core.step_sample(on_sample)
+    return np.array(rows)
+
+
+def summarize(setup: TrmsRunSetup, run: NDArray[np.float64]) -> dict[str, Any]:
+    """Regulation figures of a run (angles relative to hover from the encoder readings)."""
+    errors = np.column_stack([run[:, 1] + setup.tsmc.pitch_offset,
+                              run[:, 2] + setup.tsmc.yaw_offset])
+    return regulation_summary(run[:, 0], errors, run[:, 5:7], run[:, 9],
+                              setup.scenario.event_time)
