@@ -10,9 +10,12 @@ PACKAGE = "rotor_plant"
 
 NODES = {
     "trms_node": "rotor_plant.trms_node:main",
+    "tsmc_node": "rotor_control.tsmc_node:main",
 }
 TOOLS = {
     "rotor_analysis": "rotor_plant.analysis:main",
+    "rotor_sim": "rotor_plant.sim:main",
+    "rig": "rotor_plant.bringup:main",
 }
 
 setup(
@@ -22,7 +25,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.json")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "pyyaml"],

@@ -21,6 +21,7 @@ from std_msgs.msg import Float64MultiArray
 
 from rotor_control.tsmc_controller import TsmcController, TsmcOutput, TsmcParams
 from rotor_plant import contract
+from rotor_plant.plant_core import stamp_seconds
 from rotor_plant.ros_common import contract_qos, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
 
@@ -31,7 +32,7 @@ STATUS_CODES = {"ok": 0.0, "hold": 1.0, "safe": 2.0}
 
 
 def _stamp_s(msg: JointState) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
 
 
 def _pick(msg: JointState, names: Sequence[str], field: str) -> list[float] | None:

@@ -14,6 +14,20 @@ from dataclasses import dataclass, fields
 from typing import Protocol
 
 
+def stamp_ns(t: float, t0_ns: int = 0) -> int:
+    """Header stamp [ns] of rig time ``t`` [s] (``t0_ns``: the stamp of rig time 0)."""
+    return int(round(t * 1e9)) + t0_ns
+
+
+def stamp_seconds(ns: int) -> float:
+    """Seconds of a stamp as a controller computes them from ``sec`` and ``nanosec``.
+
+    The offline simulator uses this too, so that it feeds the controller the
+    very same floating-point times as a run over DDS.
+    """
+    return ns // 1_000_000_000 + (ns % 1_000_000_000) * 1e-9
+
+
 class Rig(Protocol):
     """What the core needs from a rig model (TRMS, helicopter)."""
 

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from rotor_plant import contract
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
-from rotor_plant.plant_core import PlantCore, Rig
+from rotor_plant.plant_core import PlantCore, Rig, stamp_ns
 from rotor_plant.ros_common import contract_qos
 from rotor_plant.ros_params import declare_and_load
 
@@ -45,6 +45,8 @@ class PlantNodeParams:
                                    "(wall time) without a command [s]", low=0.001, high=3600.0)
     diagnostics_rate: float = spec(2.0, "diagnostics rate [Hz]", low=0.1, high=100.0)
     seed: int = spec(0, "seed of the sensor-noise generator", low=0, high=2**63 - 1)
+    wait_for_controller: bool = spec(False, "real-time mode: start the rig's clock only once a "
+                                     "controller is connected (lock-step always waits)")
     stop_after: float = spec(0.0, "end the run after this much rig time [s]: motors off, "
                              "final diagnostics, node exits; 0 = run until stopped",
                              low=0.0, high=1e7)
@@ -91,19 +93,20 @@ class PlantNode(Node):
         self.pub_tacho = (self.create_publisher(JointState, contract.TOPIC_TACHOMETERS, qos)
                           if rig_contract.tacho_joints else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
-        self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
-                                 self._on_command, qos)
+        self.sub_cmd = self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
+                                                self._on_command, qos)
         self.create_timer(1.0 / p.diagnostics_rate, self.publish_diagnostics)
         self.t0_ns = 0
+        self.started = False
+        self._connected_ticks = 0
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", QoSProfile(depth=10))
-            self.started = False
             self.waiting_since = 0.0
             self.create_timer(0.01, self._lockstep_tick)
+        elif p.wait_for_controller:
+            self._wait_timer = self.create_timer(0.01, self._wait_tick)
         else:
-            self.t0_ns = self.get_clock().now().nanoseconds
-            self.last_wall_ns = self.t0_ns
-            self.create_timer(1.0 / p.plant_rate, self._realtime_tick)
+            self._start_realtime()
         self.get_logger().info(
             f"plant up: mode {p.mode}, plant {p.plant_rate:g} Hz, sensors {p.sensor_rate:g} Hz")
 
@@ -117,7 +120,7 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ samples
     def _stamp(self, t: float) -> TimeMsg:
-        ns = int(round(t * 1e9)) + self.t0_ns
+        ns = stamp_ns(t, self.t0_ns)
         return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
     def _on_sample(self, t: float) -> None:
@@ -130,6 +133,42 @@ class PlantNode(Node):
             self.done = True
             self.publish_diagnostics()
             self.get_logger().info(f"run finished at rig time {self.rig.t:.3f} s")
+
+    def controller_connected(self) -> bool:
+        """A node that commands the motors subscribes the samples, all matched.
+
+        Graph information and endpoint matching arrive separately in DDS; both
+        are checked so that the first sample is not lost to a half-made match.
+        """
+        cmd_topic = self.resolve_topic_name(contract.TOPIC_MOTOR_VOLTAGE)
+        commanders = {(i.node_namespace, i.node_name)
+                      for i in self.get_publishers_info_by_topic(cmd_topic)}
+        if not commanders or self.sub_cmd.get_publisher_count() < len(commanders):
+            return False
+        pubs = [self.pub_encoders] + ([self.pub_tacho] if self.pub_tacho else [])
+        for pub in pubs:
+            subs = self.get_subscriptions_info_by_topic(pub.topic_name)
+            if not any((i.node_namespace, i.node_name) in commanders for i in subs):
+                return False
+            if pub.get_subscription_count() < len(subs):
+                return False
+        return True
+
+    def _connected_steadily(self) -> bool:
+        # Three consecutive 10 ms checks: a match seen once may still be settling.
+        self._connected_ticks = self._connected_ticks + 1 if self.controller_connected() else 0
+        return self._connected_ticks >= 3
+
+    def _wait_tick(self) -> None:
+        if not self.started and self._connected_steadily():
+            self._wait_timer.cancel()
+            self._start_realtime()
+
+    def _start_realtime(self) -> None:
+        self.started = True
+        self.t0_ns = self.get_clock().now().nanoseconds
+        self.last_wall_ns = self.t0_ns
+        self.create_timer(1.0 / self.params.plant_rate, self._realtime_tick)
 
     def _realtime_tick(self) -> None:
         if self.core.finished:
@@ -146,8 +185,7 @@ class PlantNode(Node):
         now = self.get_clock().now().nanoseconds * 1e-9
         if not self.started:
             # Wait for a controller: someone must answer the samples.
-            if (self.count_publishers(self.resolve_topic_name(contract.TOPIC_MOTOR_VOLTAGE)) > 0
-                    and self.pub_encoders.get_subscription_count() > 0):
+            if self._connected_steadily():
                 self.started = True
                 self.core.take_sample(self._on_sample)
                 self.waiting_since = now

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from rotor_control.tsmc_controller import TsmcController, TsmcParams
 from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build
-from rotor_plant.plant_core import PlantCore
+from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
 from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
@@ -67,17 +67,16 @@ def run_closed_loop(setup: TrmsRunSetup) -> NDArray[np.float64]:
                      setup.scenario.duration)
     ctrl = TsmcController(setup.tsmc)
     rows: list[tuple[float, ...]] = []
-    reading: list[TrmsReading] = []
+    reading: list[tuple[float, TrmsReading]] = []
 
     def on_sample(t: float) -> None:
-        del t
-        reading.append(rig.read())
+        reading.append((stamp_seconds(stamp_ns(t)), rig.read()))
 
     core.take_sample(on_sample)
     while not core.finished:
-        r = reading.pop()
-        out = ctrl.step(r.t, r.pitch, r.yaw, r.main_speed, r.tail_speed)
-        rows.append((r.t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
+        t, r = reading.pop()
+        out = ctrl.step(t, r.pitch, r.yaw, r.main_speed, r.tail_speed)
+        rows.append((t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
                      float(out.xi[0]), float(out.xi[3]), float(out.saturated)))
         core.command(list(out.voltage))
         core.step_sample(on_sample)
