@@ -110,7 +110,7 @@ class TsmcNode(Node):
         level = DiagnosticStatus.OK if self.last_status == "ok" else DiagnosticStatus.WARN
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
         values.append(KeyValue(key="status", value=self.last_status))
-        msg = DiagnosticArray(statuses=[DiagnosticStatus(
+        msg = DiagnosticArray(status=[DiagnosticStatus(
             level=level, name=f"{self.get_name()}: controller", message=self.last_status,
             hardware_id="tsmc", values=values)])
         msg.header.stamp = self.get_clock().now().to_msg()

@@ -222,6 +222,6 @@ class PlantNode(Node):
                                   message=message, hardware_id="emulator",
                                   values=[KeyValue(key=k, value=x)
                                           for k, x in self.diagnostic_values().items()])
-        msg = DiagnosticArray(statuses=[status])
+        msg = DiagnosticArray(status=[status])
         msg.header.stamp = self._stamp(self.rig.t)
         self.pub_diag.publish(msg)
