@@ -117,7 +117,8 @@ def finite_time_law(xi: Array, gains: TsmcGains) -> Array:
 
 
 def tsmc_input(design: TsmcDesign, gains: TsmcGains, z: Array) -> tuple[Array, Array]:
-    """Torque deviation ``v`` (shape (2,), N m) and ``xi`` (shape (6,)) for state deviation ``z``."""
+    """Torque deviation ``v`` [N m], shape (2,), and ``xi``, shape (6,), for deviation ``z``."""
     xi = design.T @ z
-    v = np.linalg.solve(design.CA2B, finite_time_law(xi, gains) - design.CA3 @ z)
+    v = np.asarray(np.linalg.solve(design.CA2B, finite_time_law(xi, gains) - design.CA3 @ z),
+                   dtype=np.float64)
     return v, xi

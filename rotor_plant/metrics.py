@@ -58,7 +58,7 @@ def regulation_summary(t: ArrayLike, errors: ArrayLike, voltages: ArrayLike,
     last = t >= t[-1] - 1.0
     return {
         "duration": float(t[-1] - t[0]) if len(t) else 0.0,
-        "samples": int(len(t)),
+        "samples": len(t),
         "event_time": event_time,
         "band": band,
         "settling_time": settle,

@@ -16,7 +16,7 @@ from typing import Protocol
 
 def stamp_ns(t: float, t0_ns: int = 0) -> int:
     """Header stamp [ns] of rig time ``t`` [s] (``t0_ns``: the stamp of rig time 0)."""
-    return int(round(t * 1e9)) + t0_ns
+    return round(t * 1e9) + t0_ns
 
 
 def stamp_seconds(ns: int) -> float:

@@ -208,7 +208,8 @@ class PlantNode(Node):
                "watchdog_active": str(core.watchdog_active).lower()}
         out.update({k: str(v) for k, v in core.counters.as_dict().items()})
         out.update({f"voltage_{n}": f"{x:.6f}"
-                    for n, x in zip(self.contract.command_names, self.rig.voltage)})
+                    for n, x in zip(self.contract.command_names, self.rig.voltage,
+                                    strict=True)})
         return out
 
     def publish_diagnostics(self) -> None:

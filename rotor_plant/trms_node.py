@@ -32,7 +32,7 @@ def _publish(node: PlantNode, rig: TrmsRig, stamp: TimeMsg) -> None:
 def make_node() -> PlantNode:
     """The TRMS plant node (parameters from the command line / params file)."""
     return PlantNode("trms_node", contract.TRMS, TrmsRigParams,
-                     lambda p, rng: TrmsRig(p, rng), _publish)
+                     TrmsRig, _publish)
 
 
 def main(args: Sequence[str] | None = None) -> None:

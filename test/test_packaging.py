@@ -11,7 +11,6 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-
 from conftest import ROOT
 
 EXECUTABLES = ["trms_node", "tsmc_node", "rotor_analysis", "rotor_sim", "rig"]

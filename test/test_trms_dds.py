@@ -9,12 +9,12 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import CONFIG, ROOT
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from conftest import CONFIG, ROOT
 from rotor_plant.analysis import load_trms_params, trms_analysis
 from rotor_plant.paramspec import load_ros_params
 from rotor_plant.scenarios import load_scenarios

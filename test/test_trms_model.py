@@ -13,8 +13,14 @@ from scipy.integrate import solve_ivp
 
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import build, load_ros_params
-from rotor_plant.trms_model import (TrmsModel, TrmsModelParams, hover_point, linearize,
-                                    rest_pitch, zero_dynamics_jacobian)
+from rotor_plant.trms_model import (
+    TrmsModel,
+    TrmsModelParams,
+    hover_point,
+    linearize,
+    rest_pitch,
+    zero_dynamics_jacobian,
+)
 from rotor_plant.trms_rig import InitialParams, TrmsRig, TrmsRigParams
 
 # The printed A of Section 3, as printed (strings keep the printed digits).
