@@ -169,3 +169,20 @@ def test_controller_config_matches_plant_model() -> None:
                     atol=1e-12)
     assert_allclose(np.array(p.linearization.B).reshape(6, 2), result["B"], rtol=1e-9)
     assert p.pitch_offset == pytest.approx(result["rest_pitch"])
+
+
+def test_node_treats_missing_joints_as_a_bad_sample() -> None:
+    from sensor_msgs.msg import JointState
+
+    from rotor_control.tsmc_node import _pick
+
+    msg = JointState(name=["yaw", "pitch"], position=[0.2, 0.1])
+    assert _pick(msg, ("pitch", "yaw"), "position") == [0.1, 0.2]   # by name, not by index
+    assert _pick(JointState(name=["pitch"], position=[0.1]), ("pitch", "yaw"), "position") is None
+    assert _pick(JointState(name=["pitch", "yaw"], position=[0.1]), ("pitch", "yaw"),
+                 "position") is None
+    ctrl = _controller()
+    ctrl.step(0.0, 0.0, 0.0, 200.0, 150.0)
+    out = ctrl.bad_sample(0.2)
+    assert out.status == "safe"
+    assert out.voltage == (0.0, 0.0)
