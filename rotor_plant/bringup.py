@@ -178,11 +178,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
     args = ap.parse_args(argv)
     try:
-        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario)
-        if args.duration is not None:
-            if not args.duration > 0:
-                raise ConfigError(f"--duration {args.duration}: expected > 0")
-            scenario = type(scenario)(**{**scenario.__dict__, "duration": args.duration})
+        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario,
+                        args.duration)
         plant_file = Path(args.params_file or default_config("trms.yaml"))
         tsmc_file = Path(args.controller_params or default_config("tsmc.yaml"))
         setup = setup_run(load_ros_params(plant_file, "trms_node"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,8 +55,19 @@ def load_scenarios(path: str | Path) -> dict[str, Scenario]:
     return out
 
 
-def pick(scenarios: Mapping[str, Scenario], name: str) -> Scenario:
-    """The named scenario, or a ConfigError listing the known names."""
+def pick(scenarios: Mapping[str, Scenario], name: str,
+         duration: float | None = None) -> Scenario:
+    """The named scenario (with its duration replaced when ``duration`` is given).
+
+    Raises
+    ------
+    ConfigError
+        Unknown name (the known ones are listed) or a duration that is not > 0.
+    """
     if name not in scenarios:
         raise ConfigError(f"unknown scenario '{name}' (known: {', '.join(sorted(scenarios))})")
-    return scenarios[name]
+    if duration is None:
+        return scenarios[name]
+    if not duration > 0:
+        raise ConfigError(f"--duration {duration}: expected > 0")
+    return dataclasses.replace(scenarios[name], duration=duration)

@@ -55,11 +55,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file")
     args = ap.parse_args(argv)
     try:
-        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario)
-        if args.duration is not None:
-            if not args.duration > 0:
-                raise ConfigError(f"--duration {args.duration}: expected > 0")
-            scenario = type(scenario)(**{**scenario.__dict__, "duration": args.duration})
+        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario,
+                        args.duration)
         setup = setup_run(
             load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
             load_ros_params(args.controller_params or default_config("tsmc.yaml"),
