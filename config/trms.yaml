@@ -12,6 +12,9 @@
     lockstep_timeout: 1.0     # lock-step: advance anyway after this long without a command [s]
     diagnostics_rate: 2.0     # diagnostics publication rate [Hz]
     seed: 0                   # seed of the sensor-noise generator
+    wait_for_controller: false  # real time: start the rig's clock when a controller connects
+    await_subscribers: ""     # also wait for these nodes (comma-separated, e.g. /trms/rig_monitor)
+    stop_after: 0.0           # end the run after this much rig time [s]; 0 = never
 
     # --- model: Table 1 of Ekbote et al. ---------------------------------------
     model:

@@ -133,6 +133,8 @@ def run_graph(setup: TrmsRunSetup, mode: str, plant_file: Path, tsmc_file: Path,
     executor = EventsExecutor(context=ctx)
     monitor = Monitor(ctx)
     executor.add_node(monitor)
+    # The plant starts only once the monitor is matched too: it must see sample 0.
+    plant_over["await_subscribers"] = monitor.get_fully_qualified_name()
     out = subprocess.DEVNULL if log is None else log
     plant = subprocess.Popen(node_command("rotor_plant.trms_node", plant_file, plant_over),
                              env=env, stdout=out, stderr=subprocess.STDOUT)

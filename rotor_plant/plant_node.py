@@ -47,6 +47,10 @@ class PlantNodeParams:
     seed: int = spec(0, "seed of the sensor-noise generator", low=0, high=2**63 - 1)
     wait_for_controller: bool = spec(False, "real-time mode: start the rig's clock only once a "
                                      "controller is connected (lock-step always waits)")
+    await_subscribers: str = spec("", "comma-separated fully qualified node names (for "
+                                  "example /trms/rig_monitor) that must also subscribe the "
+                                  "samples before the run starts, so that an observer or "
+                                  "recorder sees sample 0; empty = only the controller")
     stop_after: float = spec(0.0, "end the run after this much rig time [s]: motors off, "
                              "final diagnostics, node exits; 0 = run until stopped",
                              low=0.0, high=1e7)
@@ -146,9 +150,13 @@ class PlantNode(Node):
         if not commanders or self.sub_cmd.get_publisher_count() < len(commanders):
             return False
         pubs = [self.pub_encoders] + ([self.pub_tacho] if self.pub_tacho else [])
+        required = [n.strip() for n in self.params.await_subscribers.split(",") if n.strip()]
         for pub in pubs:
             subs = self.get_subscriptions_info_by_topic(pub.topic_name)
             if not any((i.node_namespace, i.node_name) in commanders for i in subs):
+                return False
+            present = {f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in subs}
+            if any(name not in present for name in required):
                 return False
             if pub.get_subscription_count() < len(subs):
                 return False
