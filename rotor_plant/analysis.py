@@ -33,7 +33,7 @@ from rotor_plant.trms_model import (
     rest_pitch,
     zero_dynamics_jacobian,
 )
-from rotor_plant.trms_rig import TrmsRigParams
+from rotor_plant.trms_rig import TrmsRigParams, split_rig_params
 
 
 def default_config(name: str) -> Path:
@@ -56,8 +56,11 @@ def load_trms_params(path: str | Path | None = None) -> TrmsRigParams:
     validated strictly.
     """
     flat = load_ros_params(path or default_config("trms.yaml"), "trms_node")
-    sections = {f.split(".", 1)[0] for f in flat if "." in f}
-    rig = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
+    rig, node = split_rig_params(flat)
+    # Node-level parameters are flat names; a dotted one belongs to no section.
+    stray = sorted(k for k in node if "." in k)
+    if stray:
+        raise ConfigError(f"unknown parameter '{stray[0]}' (no such section of trms_node)")
     return build(TrmsRigParams, rig)
 
 

@@ -2,7 +2,7 @@
 
 A :class:`PlantNode` owns the timers, the topics and the safety logic
 (validation of commands, clamping, watchdog, lock-step handshake) and calls a
-pure rig core through :class:`RigBackend`. The physics never runs inside a
+pure rig core through :class:`rotor_plant.plant_core.PlantCore`. The physics never runs inside a
 message conversion: the node only decides *when* the core advances.
 """
 

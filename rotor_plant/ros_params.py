@@ -9,7 +9,6 @@ config file must not leave a default in place unnoticed.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -87,7 +86,3 @@ def declare_and_load(node: Node, groups: Sequence[tuple[type, str]]) -> list[Any
         node.declare_parameter(name, value, _descriptor(info))
     return out
 
-
-def finite(values: Sequence[float]) -> bool:
-    """True when every value is a finite float."""
-    return all(math.isfinite(v) for v in values)

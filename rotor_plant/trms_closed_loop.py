@@ -8,7 +8,6 @@ integrate to sample k+1. Same scenario and seed, same trajectory.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -22,7 +21,7 @@ from rotor_plant.paramspec import build
 from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
-from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
+from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams, split_rig_params
 
 # Columns of a recorded run, one row per sample.
 COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main", "voltage_tail",
@@ -49,9 +48,7 @@ def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scena
     switching the rig on in a known pose).
     """
     flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
-    sections = {f.name for f in dataclasses.fields(TrmsRigParams)}
-    rig_flat = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
-    node_flat = {k: v for k, v in flat.items() if k not in rig_flat}
+    rig_flat, node_flat = split_rig_params(flat)
     node = build(PlantNodeParams, node_flat)
     rig = build(TrmsRigParams, rig_flat)
     zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -241,6 +243,12 @@ class TrmsRig:
         return self._zero
 
 
-def replace_params(params: TrmsRigParams, **sections: object) -> TrmsRigParams:
-    """A copy of ``params`` with whole sections replaced (for sweeps and tests)."""
-    return dataclasses.replace(params, **sections)  # type: ignore[arg-type]
+def split_rig_params(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split a trms_node parameter mapping into the rig's sections and the rest.
+
+    Returns ``(rig, node)``: keys under a :class:`TrmsRigParams` section
+    (``model.``, ``motor_main.``, ...) and the node-level keys (rates, mode, seed).
+    """
+    sections = {f.name for f in dataclasses.fields(TrmsRigParams)}
+    rig = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
+    return rig, {k: v for k, v in flat.items() if k not in rig}
