@@ -11,6 +11,9 @@ PACKAGE = "rotor_plant"
 NODES = {
     "trms_node": "rotor_plant.trms_node:main",
     "tsmc_node": "rotor_control.tsmc_node:main",
+    "heli3dof_node": "rotor_plant.heli3dof_node:main",
+    "mfc_node": "rotor_control.mfc_node:main",
+    "rls_node": "rotor_ident.rls_node:main",
 }
 TOOLS = {
     "rotor_analysis": "rotor_plant.analysis:main",

@@ -28,7 +28,6 @@ from rotor_plant.ros_params import declare_and_load
 TOPIC_STATE = "tsmc_state"
 STATE_NAMES = ("s1", "s1_dot", "s1_ddot", "s2", "s2_dot", "s2_ddot", "tau_main", "tau_tail",
                "voltage_main", "voltage_tail", "saturated", "status")
-STATUS_CODES = {"ok": 0.0, "hold": 1.0, "safe": 2.0}
 
 
 def _stamp_s(msg: JointState) -> float:
@@ -103,7 +102,7 @@ class TsmcNode(Node):
         self.last_status = out.status
         self.pub_cmd.publish(Float64MultiArray(data=list(out.voltage)))
         values = [*map(float, out.xi), *out.tau, *out.voltage, float(out.saturated),
-                  STATUS_CODES[out.status]]
+                  contract.STATUS_CODES[out.status]]
         self.pub_state.publish(joint_state(STATE_NAMES, enc.header.stamp, position=values))
 
     def _publish_diagnostics(self) -> None:

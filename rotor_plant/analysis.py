@@ -1,13 +1,15 @@
 """``rotor_analysis``: operating point and linear analysis of a rig model.
 
-    rotor_analysis trms [--params-file config/trms.yaml] [--json]
+    rotor_analysis trms [--params-file config/trms.yaml] [--json | --tsmc-config]
+    rotor_analysis heli3dof [--params-file F] [--json | --mfc-config | --rls-config]
 
 Everything printed is computed from the model code and the parameter file:
 the hover point (rotor speeds, torques and the motor voltages that hold it),
 the rest pitch, the linearisation (3) about hover with the motor torques as
 inputs, its eigenvalues, the controllability rank and the zero-dynamics
 eigenvalues of the outputs (pitch, yaw), plus the terminal sliding mode design
-computed from that linearisation (``tsmc``).
+computed from that linearisation (``tsmc``). For the helicopter: p1..p10 of
+model (1), the hover voltage and the rest elevation (see heli_analysis).
 """
 
 from __future__ import annotations
@@ -25,7 +27,14 @@ import numpy as np
 from rotor_control.tsmc_design import design_tsmc
 from rotor_plant.dc_motor import voltage_for_torque
 from rotor_plant.errors import ConfigError, ModelError
-from rotor_plant.paramspec import build, load_ros_params
+from rotor_plant.heli_analysis import (
+    format_heli,
+    heli_analysis,
+    load_heli_params,
+    mfc_config,
+    rls_config,
+)
+from rotor_plant.paramspec import build, load_ros_params, split_params
 from rotor_plant.trms_model import (
     TrmsModel,
     hover_point,
@@ -33,7 +42,7 @@ from rotor_plant.trms_model import (
     rest_pitch,
     zero_dynamics_jacobian,
 )
-from rotor_plant.trms_rig import TrmsRigParams, split_rig_params
+from rotor_plant.trms_rig import TrmsRigParams
 
 
 def default_config(name: str) -> Path:
@@ -56,7 +65,7 @@ def load_trms_params(path: str | Path | None = None) -> TrmsRigParams:
     validated strictly.
     """
     flat = load_ros_params(path or default_config("trms.yaml"), "trms_node")
-    rig, node = split_rig_params(flat)
+    rig, node = split_params(TrmsRigParams, flat)
     # Node-level parameters are flat names; a dotted one belongs to no section.
     stray = sorted(k for k in node if "." in k)
     if stray:
@@ -163,24 +172,42 @@ def _format(result: dict[str, Any]) -> str:
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rotor_analysis``."""
     ap = argparse.ArgumentParser(prog="rotor_analysis", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms"], help="which rig model to analyse")
-    ap.add_argument("--params-file", help="ROS parameter YAML (default: config/trms.yaml)")
+    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig model to analyse")
+    ap.add_argument("--params-file", help="ROS parameter YAML (default: config/trms.yaml or "
+                    "config/heli3dof.yaml)")
     out = ap.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print one JSON object")
     out.add_argument("--tsmc-config", action="store_true",
-                     help="print the tsmc_node parameter file for this rig (config/tsmc.yaml)")
+                     help="trms: print the tsmc_node parameter file (config/tsmc.yaml)")
+    out.add_argument("--mfc-config", action="store_true",
+                     help="heli3dof: print the mfc_node parameter file (config/mfc.yaml)")
+    out.add_argument("--rls-config", action="store_true",
+                     help="heli3dof: print the rls_node parameter file (config/rls.yaml)")
     args = ap.parse_args(argv)
+    wrong = (args.mfc_config or args.rls_config) if args.rig == "trms" else args.tsmc_config
+    if wrong:
+        ap.error(f"that config option does not apply to {args.rig}")
     try:
-        params = load_trms_params(args.params_file)
-        result = trms_analysis(params)
+        if args.rig == "heli3dof":
+            heli, rate = load_heli_params(args.params_file or default_config("heli3dof.yaml"))
+            result = heli_analysis(heli, rate)
+        else:
+            params = load_trms_params(args.params_file)
+            result = trms_analysis(params)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rotor_analysis: {err}\n")
         sys.exit(2)
     if args.tsmc_config:
         sys.stdout.write(tsmc_config(params, result))
+    elif args.mfc_config:
+        sys.stdout.write(mfc_config(heli, result))
+    elif args.rls_config:
+        sys.stdout.write(rls_config(heli, result))
+    elif args.json:
+        sys.stdout.write(json.dumps(result, indent=2) + "\n")
     else:
-        sys.stdout.write((json.dumps(result, indent=2) if args.json else _format(result)) + "\n")
-
+        text = format_heli(result) if args.rig == "heli3dof" else _format(result)
+        sys.stdout.write(text + "\n")
 
 if __name__ == "__main__":
     main()

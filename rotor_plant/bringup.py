@@ -1,11 +1,13 @@
 """``rig``: bring up a rig's graph as separate processes, run a scenario, summarise.
 
     rig trms [--scenario NAME] [--duration S] [--seed N] [--mode realtime|lockstep]
+    rig heli3dof [--adaptation none|differential|integral|integral_disturbance] ...
 
-Starts the plant node and the controller node as two processes (as a launch
-file would), watches the contract topics from a monitor node in this process,
-lets the plant end the run after the scenario's duration, stops the
-controller, and prints the regulation figures of what went over DDS.
+Starts the plant node, the controller node and (helicopter with adaptation)
+the identifier node as separate processes, as a launch file would; watches
+their topics from a monitor node in this process; lets the plant end the run
+after the scenario's duration; stops the other nodes; and prints the figures
+of what went over DDS.
 """
 
 from __future__ import annotations
@@ -17,26 +19,23 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rclpy
 from rclpy.context import Context
-from rclpy.node import Node
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
-from rotor_plant import contract
+from rotor_plant import contract, heli_closed_loop, trms_closed_loop
 from rotor_plant.analysis import default_config
 from rotor_plant.errors import ConfigError, ModelError
+from rotor_plant.heli_report import format_heli_summary
+from rotor_plant.monitor import Monitor
 from rotor_plant.paramspec import load_ros_params
 from rotor_plant.plant_core import stamp_seconds
-from rotor_plant.ros_common import contract_qos
-from rotor_plant.scenarios import load_scenarios, pick
-from rotor_plant.sim import format_summary
-from rotor_plant.trms_closed_loop import COLUMNS, TrmsRunSetup, setup_run, summarize
+from rotor_plant.sim import format_summary, scenario_for
 
 
 def ros_value(value: Any) -> str:
@@ -68,46 +67,27 @@ def node_command(module: str, params_file: Path, overrides: dict[str, Any]) -> l
     return cmd
 
 
-class Monitor(Node):
-    """Collects the contract topics and the controller state of one run."""
+@dataclass
+class NodeProc:
+    """One process of the graph: module, parameter file, overrides."""
 
-    def __init__(self, context: Context) -> None:
-        super().__init__("rig_monitor", namespace=contract.TRMS.namespace, context=context)
-        qos = contract_qos(depth=1000)
-        self.enc: dict[int, list[float]] = {}
-        self.tach: dict[int, list[float]] = {}
-        self.state: dict[int, list[float]] = {}
-        self.commands = 0
-        self.create_subscription(JointState, contract.TOPIC_ENCODERS,
-                                 lambda m: self._store(self.enc, m, "position"), qos)
-        self.create_subscription(JointState, contract.TOPIC_TACHOMETERS,
-                                 lambda m: self._store(self.tach, m, "velocity"), qos)
-        self.create_subscription(JointState, "tsmc_state",
-                                 lambda m: self._store(self.state, m, "position"), qos)
-        self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
-                                 self._on_cmd, qos)
+    module: str
+    params_file: Path
+    overrides: dict[str, Any] = field(default_factory=dict)
+    fqn: str = ""                   # fully qualified node name, to await its subscriptions
 
-    def _on_cmd(self, msg: Float64MultiArray) -> None:
-        del msg
-        self.commands += 1
 
-    @staticmethod
-    def _store(into: dict[int, list[float]], msg: JointState, field: str) -> None:
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        into[ns] = [float(v) for v in getattr(msg, field)]
+@dataclass
+class Graph:
+    """A rig's graph for one run, and how to read the run from the monitor."""
 
-    def rows(self) -> np.ndarray:
-        """Samples seen on all three topics, as rows of :data:`COLUMNS` (t from 0)."""
-        stamps = sorted(set(self.enc) & set(self.tach) & set(self.state))
-        if not stamps:
-            return np.zeros((0, len(COLUMNS)))
-        t0 = stamps[0]
-        out = []
-        for ns in stamps:
-            s = self.state[ns]
-            out.append([stamp_seconds(ns - t0), *self.enc[ns][:2], *self.tach[ns][:2], s[8], s[9],
-                        s[0], s[3], s[10]])
-        return np.array(out)
+    namespace: str
+    plant: NodeProc
+    others: list[NodeProc]
+    topics: dict[str, str]
+    rows: Callable[[Monitor], np.ndarray]
+    duration: float
+    extra: Callable[[Monitor], dict[str, Any]] = lambda m: {}
 
 
 def _stop(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> int:
@@ -121,79 +101,208 @@ def _stop(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> int:
     return int(proc.returncode)
 
 
-def run_graph(setup: TrmsRunSetup, mode: str, plant_file: Path, tsmc_file: Path,
-              env: dict[str, str], log=None) -> tuple[np.ndarray, dict[str, Any]]:
-    """Run plant and controller processes for one scenario; return rows and run info."""
-    plant_over = {**setup.scenario.plant, "seed": setup.node.seed, "mode": mode,
-                  "stop_after": setup.scenario.duration, "wait_for_controller": True}
-    tsmc_over = {"pitch_offset": setup.tsmc.pitch_offset, "yaw_offset": setup.tsmc.yaw_offset}
+def run_graph(graph: Graph, mode: str, env: dict[str, str],
+              log: Any = None) -> tuple[np.ndarray, dict[str, Any]]:
+    """Run the graph's processes for one scenario; return rows and run info."""
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     from rclpy.experimental import EventsExecutor
     executor = EventsExecutor(context=ctx)
-    monitor = Monitor(ctx)
+    monitor = Monitor(ctx, graph.namespace, graph.topics)
     executor.add_node(monitor)
-    # The plant starts only once the monitor is matched too: it must see sample 0.
-    plant_over["await_subscribers"] = monitor.get_fully_qualified_name()
+    # The plant starts only once the monitor (and any identifier) is matched too:
+    # they must see sample 0.
+    waiters = [monitor.get_fully_qualified_name(), *(n.fqn for n in graph.others if n.fqn)]
+    graph.plant.overrides.update({"mode": mode, "stop_after": graph.duration,
+                                  "wait_for_controller": True,
+                                  "await_subscribers": ",".join(waiters)})
     out = subprocess.DEVNULL if log is None else log
-    plant = subprocess.Popen(node_command("rotor_plant.trms_node", plant_file, plant_over),
-                             env=env, stdout=out, stderr=subprocess.STDOUT)
-    ctrl = subprocess.Popen(node_command("rotor_control.tsmc_node", tsmc_file, tsmc_over),
-                            env=env, stdout=out, stderr=subprocess.STDOUT)
+
+    def start(n: NodeProc) -> subprocess.Popen[bytes]:
+        return subprocess.Popen(node_command(n.module, n.params_file, n.overrides), env=env,
+                                stdout=out, stderr=subprocess.STDOUT)
+
     t_start = time.monotonic()
+    procs = {n.module.rsplit(".", 1)[-1]: start(n) for n in graph.others}
+    # The plant waits for the subscribers of its samples, but the monitor also
+    # reads topics the other nodes publish: start the plant only once the
+    # monitor is matched with all of them, or their first seconds are lost.
+    matched = time.monotonic() + 30.0
+    while not monitor.all_matched() and time.monotonic() < matched:
+        executor.spin_once(timeout_sec=0.05)
+        if any(p.poll() is not None for p in procs.values()):
+            break
+    plant = procs[graph.plant.module.rsplit(".", 1)[-1]] = start(graph.plant)
     # Real time: the run lasts its duration; lock-step at least 2x faster. The
     # margin covers discovery and start-up.
-    deadline = t_start + setup.scenario.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
+    deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
     try:
         while plant.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-            if ctrl.poll() is not None:
+            if any(p.poll() is not None for p in procs.values() if p is not plant):
                 break
         # Drain what is still in flight.
         t_drain = time.monotonic()
         while time.monotonic() - t_drain < 0.5:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        codes = {"plant": _stop(plant), "controller": _stop(ctrl)}
+        codes = {name: _stop(p) for name, p in procs.items()}
         monitor.destroy_node()
         rclpy.shutdown(context=ctx)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
-            "timed_out": time.monotonic() > deadline, "commands_seen": monitor.commands}
-    return monitor.rows(), info
+            "timed_out": time.monotonic() > deadline, "commands_seen": monitor.commands,
+            **graph.extra(monitor)}
+    return graph.rows(monitor), info
+
+
+# ----------------------------------------------------------------------------- TRMS
+def _trms_rows(m: Monitor) -> np.ndarray:
+    """Samples seen on encoders, tachometers and tsmc_state, as trms COLUMNS (t from 0)."""
+    enc, tach, state = (m.samples[t] for t in ("encoders", "tachometers", "tsmc_state"))
+    stamps = sorted(set(enc) & set(tach) & set(state))
+    if not stamps:
+        return np.zeros((0, len(trms_closed_loop.COLUMNS)))
+    t0 = stamps[0]
+    return np.array([[stamp_seconds(ns - t0), *enc[ns][:2], *tach[ns][:2], state[ns][8],
+                      state[ns][9], state[ns][0], state[ns][3], state[ns][10]]
+                     for ns in stamps])
+
+
+def trms_graph(args: argparse.Namespace) -> tuple[Graph, Callable[[np.ndarray], str], Any]:
+    """The TRMS graph: trms_node and tsmc_node."""
+    scenario = scenario_for("trms", args.scenario, args.duration)
+    plant_file = Path(args.params_file or default_config("trms.yaml"))
+    tsmc_file = Path(args.controller_params or default_config("tsmc.yaml"))
+    setup = trms_closed_loop.setup_run(load_ros_params(plant_file, "trms_node"),
+                                       load_ros_params(tsmc_file, "tsmc_node"), scenario,
+                                       args.seed)
+    plant = NodeProc("rotor_plant.trms_node", plant_file,
+                     {**scenario.plant, "seed": args.seed})
+    ctrl = NodeProc("rotor_control.tsmc_node", tsmc_file,
+                    {"pitch_offset": setup.tsmc.pitch_offset,
+                     "yaw_offset": setup.tsmc.yaw_offset})
+    graph = Graph(contract.TRMS.namespace, plant, [ctrl],
+                  {"encoders": "position", "tachometers": "velocity",
+                   "tsmc_state": "position"}, _trms_rows, scenario.duration)
+
+    def summary(rows: np.ndarray) -> dict[str, Any]:
+        return {"scenario": scenario.name, "seed": args.seed,
+                **trms_closed_loop.summarize(setup, rows)}
+
+    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
+        return format_summary(f"rig trms over DDS, scenario {scenario.name}, seed {args.seed}, "
+                              f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)
+
+    return graph, summary, text
+
+
+# ------------------------------------------------------------------------ helicopter
+def _heli_rows(m: Monitor, nominal: tuple[float, ...]) -> np.ndarray:
+    """Samples seen on encoders and mfc_state, as heli COLUMNS (t from 0).
+
+    The model in use is the latest ``rls_estimates`` stamped before the sample
+    (the controller applies an estimate from the next sample on), else nominal.
+    """
+    names = contract.MFC_STATE_NAMES
+    ix = {n: i for i, n in enumerate(names)}
+    enc, state = m.samples["encoders"], m.samples[contract.TOPIC_MFC_STATE]
+    est = sorted(m.samples.get(contract.TOPIC_RLS_ESTIMATES, {}).items())
+    stamps = sorted(set(enc) & set(state))
+    rows = []
+    j, p = 0, list(nominal)
+    t0 = stamps[0] if stamps else 0
+    for ns in stamps:
+        while j < len(est) and est[j][0] < ns:
+            p = est[j][1][:13]
+            j += 1
+        s = state[ns]
+        guarded = float(s[ix["cos_guard"]] > 0 or s[ix["thrust_guard"]] > 0)
+        rows.append([stamp_seconds(ns - t0), *enc[ns][:3],
+                     *(s[ix[k]] for k in ("elevation_ref", "travel_ref", "u_m1", "u_m2",
+                                          "voltage_front", "voltage_back", "e1", "e2",
+                                          "saturated")), guarded, *p])
+    return np.array(rows).reshape(-1, len(heli_closed_loop.COLUMNS))
+
+
+def heli_graph(args: argparse.Namespace) -> tuple[Graph, Callable[[np.ndarray], str], Any]:
+    """The helicopter graph: heli3dof_node, mfc_node and (adaptation) rls_node."""
+    scenario = scenario_for("heli3dof", args.scenario, args.duration)
+    plant_file = Path(args.params_file or default_config("heli3dof.yaml"))
+    mfc_file = Path(args.controller_params or default_config("mfc.yaml"))
+    rls_file = Path(args.identifier_params or default_config("rls.yaml"))
+    setup = heli_closed_loop.setup_run(load_ros_params(plant_file, "heli3dof_node"),
+                                       load_ros_params(mfc_file, "mfc_node"),
+                                       load_ros_params(rls_file, "rls_node"), scenario,
+                                       args.seed, args.adaptation)
+    adaptive = args.adaptation != "none"
+    plant = NodeProc("rotor_plant.heli3dof_node", plant_file,
+                     {**scenario.plant, "seed": args.seed})
+    others = [NodeProc("rotor_control.mfc_node", mfc_file, {"adaptation": adaptive})]
+    topics = {"encoders": "position", contract.TOPIC_MFC_STATE: "position"}
+    if adaptive:
+        ns = contract.HELI3DOF.namespace
+        others.append(NodeProc("rotor_ident.rls_node", rls_file, {"form": args.adaptation},
+                               fqn=f"{ns}/rls_node"))
+        topics[contract.TOPIC_RLS_ESTIMATES] = "position"
+    nominal = (*setup.mfc.nominal_p, *setup.mfc.nominal_disturbance)
+    updates_ix = contract.MFC_STATE_NAMES.index("model_updates")
+
+    def extra(m: Monitor) -> dict[str, Any]:
+        # How often the controller's law took new estimates, as the controller says.
+        states = m.samples[contract.TOPIC_MFC_STATE].values()
+        return {"controller_model_updates": int(max((s[updates_ix] for s in states),
+                                                    default=0))}
+
+    graph = Graph(contract.HELI3DOF.namespace, plant, others, topics,
+                  lambda m: _heli_rows(m, nominal), scenario.duration, extra)
+
+    def summary(rows: np.ndarray) -> dict[str, Any]:
+        return {"scenario": scenario.name, "seed": args.seed,
+                **heli_closed_loop.summarize(setup, rows)}
+
+    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
+        return format_heli_summary(
+            f"rig heli3dof over DDS, scenario {scenario.name}, seed {args.seed}, "
+            f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)
+
+    return graph, summary, text
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rig``."""
     ap = argparse.ArgumentParser(prog="rig", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms"], help="which rig")
-    ap.add_argument("--scenario", default="pitch_disturbance",
-                    help="scenario name from config/trms_scenarios.yaml")
+    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
+    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
+                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
     ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     ap.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime",
                     help="plant time mode (default realtime)")
-    ap.add_argument("--params-file", help="plant parameters (default config/trms.yaml)")
+    ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
     ap.add_argument("--controller-params", help="controller parameters (default "
-                    "config/tsmc.yaml)")
+                    "config/tsmc.yaml or config/mfc.yaml)")
+    ap.add_argument("--identifier-params", help="heli3dof: identifier parameters "
+                    "(default config/rls.yaml)")
+    ap.add_argument("--adaptation", choices=heli_closed_loop.ADAPTATIONS, default="none",
+                    help="heli3dof: identification scheme (starts rls_node) or none")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
     args = ap.parse_args(argv)
+    if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
+        ap.error("--adaptation and --identifier-params are for heli3dof")
     try:
-        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario,
-                        args.duration)
-        plant_file = Path(args.params_file or default_config("trms.yaml"))
-        tsmc_file = Path(args.controller_params or default_config("tsmc.yaml"))
-        setup = setup_run(load_ros_params(plant_file, "trms_node"),
-                          load_ros_params(tsmc_file, "tsmc_node"), scenario, args.seed)
+        graph, summarize, text = (heli_graph if args.rig == "heli3dof" else trms_graph)(args)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rig: {err}\n")
         sys.exit(2)
+    columns = heli_closed_loop.COLUMNS if args.rig == "heli3dof" else trms_closed_loop.COLUMNS
     log = open(args.log, "w", encoding="utf-8") if args.log else None  # noqa: SIM115
     try:
-        sys.stderr.write(f"rig: {scenario.name} ({scenario.duration:g} s, {args.mode}), "
-                         "plant and controller starting...\n")
-        rows, info = run_graph(setup, args.mode, plant_file, tsmc_file, graph_env(), log)
+        names = ", ".join(n.module.rsplit(".", 1)[-1] for n in [graph.plant, *graph.others])
+        sys.stderr.write(f"rig: {args.rig} ({graph.duration:g} s, {args.mode}), starting "
+                         f"{names}...\n")
+        rows, info = run_graph(graph, args.mode, graph_env(), log)
     except KeyboardInterrupt:
         sys.stderr.write("rig: interrupted\n")
         sys.exit(130)
@@ -203,16 +312,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     if len(rows) < 2:
         sys.stderr.write(f"rig: no closed-loop samples were seen over DDS ({info})\n")
         sys.exit(1)
-    summary = {"scenario": scenario.name, "seed": args.seed, **info,
-               **summarize(setup, rows)}
+    summary = {**summarize(rows), **info}
     if args.csv:
-        np.savetxt(args.csv, rows, delimiter=",", header=",".join(COLUMNS), comments="")
+        np.savetxt(args.csv, rows, delimiter=",", header=",".join(columns), comments="")
     if args.json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     else:
-        sys.stdout.write(format_summary(
-            f"rig trms over DDS, scenario {scenario.name}, seed {args.seed}, {args.mode} "
-            f"({info['wall_time']:.1f} s wall)", summary) + "\n")
+        sys.stdout.write(text(summary, info) + "\n")
     bad = {k: v for k, v in info["exit_codes"].items() if v not in (0, -2)}
     if bad:
         sys.stderr.write(f"rig: node exit codes {bad}\n")

@@ -44,3 +44,16 @@ class RigContract:
 
 TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"))
 HELI3DOF = RigContract("/heli3dof", ("elevation", "pitch", "travel"), (), ("front", "back"))
+
+# Topics of the helicopter's controller and identifier (beyond the plant contract).
+# Both are sensor_msgs/JointState used as stamped named values in ``position``.
+TOPIC_MFC_STATE = "mfc_state"
+MFC_STATE_NAMES = ("e1", "e1_dot", "e2", "e2_dot", "elevation_ref", "travel_ref", "u_m1",
+                   "u_m2", "u1", "u2", "voltage_front", "voltage_back", "elevation_rate",
+                   "pitch_rate", "travel_rate", "saturated", "cos_guard", "thrust_guard",
+                   "status", "model_updates")
+TOPIC_RLS_ESTIMATES = "rls_estimates"
+RLS_ESTIMATE_NAMES = (*(f"p{i}" for i in range(1, 14)), "trace_elevation", "trace_pitch",
+                      "trace_travel", "lambda", "updates")
+# Numeric ``status`` of the controllers' state topics.
+STATUS_CODES = {"ok": 0.0, "hold": 1.0, "safe": 2.0}

@@ -236,6 +236,18 @@ def _assemble(cls: type[T], prefix: str, values: Mapping[str, Any], base: Any = 
         raise ConfigError(f"parameters under '{prefix or '<root>'}': {err}") from err
 
 
+def split_params(cls: type, flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split a node's flat parameters into those of ``cls``'s sections and the rest.
+
+    Returns ``(sections, rest)``: keys whose first dotted part names a field of
+    the dataclass ``cls`` (``model.``, ``motor_main.``, ...) and the others (a
+    plant node's rates, mode, seed).
+    """
+    sections = {f.name for f in dataclasses.fields(cls)}
+    inside = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
+    return inside, {k: v for k, v in flat.items() if k not in inside}
+
+
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Flatten nested mappings into dotted keys (the ROS parameter naming)."""
     out: dict[str, Any] = {}

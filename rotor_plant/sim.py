@@ -1,10 +1,15 @@
-"""``rotor_sim``: a closed-loop run in one process, without ROS.
+"""``rotor_sim``: closed-loop runs in one process, without ROS.
 
-    rotor_sim trms --scenario pitch_disturbance [--seed N] [--json] [--csv FILE]
+    rotor_sim trms [--scenario pitch_disturbance] [--seed N] [--json] [--csv FILE]
+    rotor_sim heli3dof [--scenario nominal] [--adaptation none|differential|integral|
+                       integral_disturbance] [--compare] [--json] [--csv FILE]
 
-Same plant core, controller core, sensors and sample times as the nodes; the
-order of operations is the lock-step handshake's, so ``rig trms --lockstep``
-gives the same trajectory for the same scenario and seed.
+Same plant core, controller core, identifier core, sensors and sample times as
+the nodes; the order of operations is the lock-step handshake's, so ``rig
+... --mode lockstep`` gives the same trajectory for the same scenario and
+seed (for the helicopter with adaptation, see heli_closed_loop). ``--compare``
+runs the helicopter with no adaptation and the three identification schemes
+and prints the table of Sections 4-5.
 """
 
 from __future__ import annotations
@@ -14,14 +19,19 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
+from rotor_plant import heli_closed_loop, trms_closed_loop
 from rotor_plant.analysis import default_config
 from rotor_plant.errors import ConfigError, ModelError
+from rotor_plant.heli_report import format_comparison, format_heli_summary
 from rotor_plant.paramspec import load_ros_params
-from rotor_plant.scenarios import load_scenarios, pick
-from rotor_plant.trms_closed_loop import COLUMNS, run_closed_loop, setup_run, summarize
+from rotor_plant.scenarios import Scenario, load_scenarios, pick
+
+DEFAULT_SCENARIO = {"trms": "pitch_disturbance", "heli3dof": "nominal"}
+SCENARIO_FILE = {"trms": "trms_scenarios.yaml", "heli3dof": "heli3dof_scenarios.yaml"}
 
 
 def format_summary(title: str, s: dict) -> str:
@@ -40,42 +50,104 @@ def format_summary(title: str, s: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point of ``rotor_sim``."""
-    ap = argparse.ArgumentParser(prog="rotor_sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms"], help="which rig")
-    ap.add_argument("--scenario", default="pitch_disturbance",
-                    help="scenario name from config/trms_scenarios.yaml")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
-    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
-    ap.add_argument("--params-file", help="plant parameters (default config/trms.yaml)")
-    ap.add_argument("--controller-params", help="controller parameters "
-                    "(default config/tsmc.yaml)")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
-    ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file")
-    args = ap.parse_args(argv)
-    try:
-        scenario = pick(load_scenarios(default_config("trms_scenarios.yaml")), args.scenario,
-                        args.duration)
-        setup = setup_run(
-            load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
-            load_ros_params(args.controller_params or default_config("tsmc.yaml"),
-                            "tsmc_node"), scenario, args.seed)
+def scenario_for(rig: str, name: str | None, duration: float | None) -> Scenario:
+    """The named scenario of a rig (its default when ``name`` is None)."""
+    return pick(load_scenarios(default_config(SCENARIO_FILE[rig])),
+                name or DEFAULT_SCENARIO[rig], duration)
+
+
+def heli_setup(args: argparse.Namespace, scenario: Scenario,
+               adaptation: str) -> heli_closed_loop.HeliRunSetup:
+    """One helicopter run's parameters from the command line's files."""
+    return heli_closed_loop.setup_run(
+        load_ros_params(args.params_file or default_config("heli3dof.yaml"), "heli3dof_node"),
+        load_ros_params(args.controller_params or default_config("mfc.yaml"), "mfc_node"),
+        load_ros_params(args.identifier_params or default_config("rls.yaml"), "rls_node"),
+        scenario, args.seed, adaptation)
+
+
+def _run_trms(args: argparse.Namespace, scenario: Scenario) -> None:
+    setup = trms_closed_loop.setup_run(
+        load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
+        load_ros_params(args.controller_params or default_config("tsmc.yaml"), "tsmc_node"),
+        scenario, args.seed)
+    t0 = time.perf_counter()
+    run = trms_closed_loop.run_closed_loop(setup)
+    wall = time.perf_counter() - t0
+    summary = {"scenario": scenario.name, "seed": args.seed,
+               **trms_closed_loop.summarize(setup, run), "wall_time": wall}
+    _emit(args, summary, run, trms_closed_loop.COLUMNS, lambda: format_summary(
+        f"rotor_sim trms, scenario {scenario.name}, seed {args.seed} ({wall:.2f} s wall)",
+        summary))
+
+
+def _run_heli(args: argparse.Namespace, scenario: Scenario) -> None:
+    schemes = heli_closed_loop.ADAPTATIONS if args.compare else (args.adaptation,)
+    summaries: list[dict[str, Any]] = []
+    run = np.zeros((0, len(heli_closed_loop.COLUMNS)))
+    for scheme in schemes:
+        setup = heli_setup(args, scenario, scheme)
+        if args.compare:
+            sys.stderr.write(f"rotor_sim: {scheme} ({len(summaries) + 1}/{len(schemes)})...\n")
         t0 = time.perf_counter()
-        run = run_closed_loop(setup)
+        run = heli_closed_loop.run_closed_loop(setup)
         wall = time.perf_counter() - t0
-    except (ConfigError, ModelError) as err:
-        sys.stderr.write(f"rotor_sim: {err}\n")
-        sys.exit(2)
-    summary = {"scenario": scenario.name, "seed": args.seed, **summarize(setup, run),
-               "wall_time": wall}
-    if args.csv:
-        np.savetxt(args.csv, run, delimiter=",", header=",".join(COLUMNS), comments="")
+        summaries.append({"scenario": scenario.name, "seed": args.seed,
+                          **heli_closed_loop.summarize(setup, run), "wall_time": wall})
+    if args.compare:
+        title = (f"rotor_sim heli3dof --compare, scenario {scenario.name}, seed {args.seed}, "
+                 f"{scenario.duration:g} s")
+        _emit(args, {"scenario": scenario.name, "runs": summaries}, None, (),
+              lambda: format_comparison(title, summaries))
+        return
+    s = summaries[0]
+    _emit(args, s, run, heli_closed_loop.COLUMNS, lambda: format_heli_summary(
+        f"rotor_sim heli3dof, scenario {scenario.name}, seed {args.seed} "
+        f"({s['wall_time']:.2f} s wall)", s))
+
+
+def _emit(args: argparse.Namespace, summary: dict[str, Any], run: np.ndarray | None,
+          columns: Sequence[str], text: Any) -> None:
+    if args.csv and run is not None:
+        np.savetxt(args.csv, run, delimiter=",", header=",".join(columns), comments="")
     if args.json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     else:
-        sys.stdout.write(format_summary(f"rotor_sim trms, scenario {scenario.name}, seed "
-                                        f"{args.seed} ({wall:.2f} s wall)", summary) + "\n")
+        sys.stdout.write(text() + "\n")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``rotor_sim``."""
+    ap = argparse.ArgumentParser(prog="rotor_sim", description=__doc__.split("\n\n")[0])
+    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
+    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
+                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
+    ap.add_argument("--controller-params", help="controller parameters (default "
+                    "config/tsmc.yaml or config/mfc.yaml)")
+    ap.add_argument("--identifier-params", help="heli3dof: identifier parameters "
+                    "(default config/rls.yaml)")
+    ap.add_argument("--adaptation", choices=heli_closed_loop.ADAPTATIONS, default="none",
+                    help="heli3dof: identification scheme feeding the controller "
+                    "(default none: the nominal model)")
+    ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
+                    "the three schemes, print the comparison table")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file")
+    args = ap.parse_args(argv)
+    if args.rig == "trms" and (args.compare or args.adaptation != "none"
+                               or args.identifier_params):
+        ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
+    if args.compare and args.csv:
+        ap.error("--csv writes one run; it does not combine with --compare")
+    try:
+        scenario = scenario_for(args.rig, args.scenario, args.duration)
+        (_run_heli if args.rig == "heli3dof" else _run_trms)(args, scenario)
+    except (ConfigError, ModelError) as err:
+        sys.stderr.write(f"rotor_sim: {err}\n")
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -17,11 +17,11 @@ from numpy.typing import NDArray
 
 from rotor_control.tsmc_controller import TsmcController, TsmcParams
 from rotor_plant.metrics import regulation_summary
-from rotor_plant.paramspec import build
+from rotor_plant.paramspec import build, split_params
 from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
-from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams, split_rig_params
+from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
 
 # Columns of a recorded run, one row per sample.
 COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main", "voltage_tail",
@@ -48,7 +48,7 @@ def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scena
     switching the rig on in a known pose).
     """
     flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
-    rig_flat, node_flat = split_rig_params(flat)
+    rig_flat, node_flat = split_params(TrmsRigParams, flat)
     node = build(PlantNodeParams, node_flat)
     rig = build(TrmsRigParams, rig_flat)
     zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero

@@ -8,11 +8,8 @@ at start-up, noisy tachometers). No ROS here; time is passed in explicitly.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -242,13 +239,3 @@ class TrmsRig:
         """Model (pitch, yaw) [rad] at which the encoders read zero."""
         return self._zero
 
-
-def split_rig_params(flat: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Split a trms_node parameter mapping into the rig's sections and the rest.
-
-    Returns ``(rig, node)``: keys under a :class:`TrmsRigParams` section
-    (``model.``, ``motor_main.``, ...) and the node-level keys (rates, mode, seed).
-    """
-    sections = {f.name for f in dataclasses.fields(TrmsRigParams)}
-    rig = {k: v for k, v in flat.items() if k.split(".", 1)[0] in sections}
-    return rig, {k: v for k, v in flat.items() if k not in rig}

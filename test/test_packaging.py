@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-EXECUTABLES = ["trms_node", "tsmc_node", "rotor_analysis", "rotor_sim", "rig"]
+EXECUTABLES = ["trms_node", "tsmc_node", "heli3dof_node", "mfc_node", "rls_node",
+               "rotor_analysis", "rotor_sim", "rig"]
 
 
 def test_package_xml_is_format_3_ament_python() -> None:
@@ -46,7 +47,8 @@ def test_colcon_layout_is_what_ros2_run_executes(colcon_install: Path) -> None:
         assert (lib / exe).is_file(), exe
     share = colcon_install / "rotor_plant" / "share"
     assert (share / "ament_index" / "resource_index" / "packages" / "rotor_plant").is_file()
-    for name in ("trms.yaml", "tsmc.yaml", "trms_scenarios.yaml", "fastdds_fast_discovery.xml"):
+    for name in ("trms.yaml", "tsmc.yaml", "trms_scenarios.yaml", "fastdds_fast_discovery.xml",
+                 "heli3dof.yaml", "mfc.yaml", "rls.yaml", "heli3dof_scenarios.yaml"):
         assert (share / "rotor_plant" / "config" / name).is_file(), name
     assert (share / "rotor_plant" / "launch" / "trms.launch.py").is_file()
 
@@ -69,10 +71,12 @@ def test_built_executables_run(colcon_install: Path, ros_env: dict[str, str]) ->
     assert node.returncode == 0, node.stdout + node.stderr
 
 
-def test_controllers_never_import_a_plant_model() -> None:
+def test_controllers_and_identifier_never_import_a_plant_model() -> None:
     allowed = {"rotor_plant.paramspec", "rotor_plant.errors", "rotor_plant.contract",
                "rotor_plant.ros_common", "rotor_plant.ros_params", "rotor_plant.plant_core"}
-    for path in (ROOT / "rotor_control").glob("*.py"):
+    paths = [*(ROOT / "rotor_control").glob("*.py"), *(ROOT / "rotor_ident").glob("*.py")]
+    assert len(paths) > 8
+    for path in paths:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             names = []

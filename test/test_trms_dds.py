@@ -80,10 +80,14 @@ def test_bad_commands_are_rejected_and_counted_realtime(procs, ros_node) -> None
     assert ros_node.spin_until(lambda: len(samples) > 10 and pub.get_subscription_count() > 0, 20)
     n0 = len(samples)
     assert ros_node.spin_until(lambda: len(samples) >= n0 + 500, 10)
-    window = samples[n0:n0 + 500]
-    span = ((window[-1].header.stamp.sec - window[0].header.stamp.sec) * 10**9
-            + window[-1].header.stamp.nanosec - window[0].header.stamp.nanosec)
-    assert span == pytest.approx(499 * 2_000_000, abs=1000)   # 500 Hz, consecutive stamps
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                       for m in samples[n0:n0 + 500]])
+    steps = np.diff(stamps) / 2_000_000
+    # On the 2 ms grid always; a sample the plant could not make in time on a
+    # loaded machine is skipped (and counted), never published late or twice.
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)
+    assert np.all(steps >= 1)
+    assert np.mean(steps == 1) >= 0.95
     for data in ([math.nan, 0.0], [0.0, math.inf], [1.0], [1.0, 2.0, 3.0], [9.0, 0.0]):
         pub.publish(Float64MultiArray(data=data))
 

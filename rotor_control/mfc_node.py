@@ -1,0 +1,149 @@
+"""``mfc_node``: model-following controller of the 3-DOF helicopter, on the topic contract.
+
+    ros2 run rotor_plant mfc_node --ros-args -r __ns:=/heli3dof \
+        --params-file config/mfc.yaml [-p adaptation:=true]
+
+Subscribes ``encoders``; for each sample publishes ``motor_voltage`` ([front,
+back] V) and ``mfc_state`` (tracking errors, reference, law inputs, guards:
+docs/contract.md). With ``adaptation`` on it also subscribes
+``rls_estimates`` and uses the identifier's latest p1..p13 from the next
+sample on; with it off it keeps the nominal model of its config.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from rotor_control.mfc_controller import MfcController, MfcOutput, MfcParams
+from rotor_plant import contract
+from rotor_plant.errors import ConfigError
+from rotor_plant.paramspec import spec
+from rotor_plant.plant_core import stamp_seconds
+from rotor_plant.ros_common import contract_qos, joint_state, run_node
+from rotor_plant.ros_params import declare_and_load
+
+_NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class MfcNodeParams:
+    """Node-level parameters of ``mfc_node``."""
+
+    adaptation: bool = spec(False, "use the identifier's estimates (topic rls_estimates) "
+                            "instead of the nominal model")
+
+
+def _stamp_ns(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def pick(msg: JointState, names: Sequence[str]) -> list[float] | None:
+    """``position`` values of ``names`` in a JointState, or None if any is missing."""
+    try:
+        return [float(msg.position[list(msg.name).index(n)]) for n in names]
+    except (ValueError, IndexError):
+        return None
+
+
+def state_values(out: MfcOutput, model_updates: int) -> list[float]:
+    """The ``mfc_state`` values, in the order of :data:`contract.MFC_STATE_NAMES`."""
+    law = out.law
+    e = law.e[:4] if law is not None else (_NAN,) * 4
+    u = (law.u1, law.u2) if law is not None else (_NAN, _NAN)
+    guards = (float(law.cos_guard), float(law.thrust_guard)) if law is not None else (0.0, 0.0)
+    return [*e, *out.reference, *u, *out.voltage, *out.rates, float(out.saturated), *guards,
+            contract.STATUS_CODES[out.status], float(model_updates)]
+
+
+class MfcNode(Node):
+    """Thin node around :class:`MfcController`."""
+
+    def __init__(self) -> None:
+        c = contract.HELI3DOF
+        super().__init__("mfc_node", namespace=c.namespace,
+                         automatically_declare_parameters_from_overrides=True)
+        self.node_params, self.params = declare_and_load(self, [(MfcNodeParams, ""),
+                                                                (MfcParams, "")])
+        self.ctrl = MfcController(self.params)
+        self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
+                       "guarded_samples": 0, "estimates_used": 0, "estimates_rejected": 0}
+        qos = contract_qos()
+        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE, qos)
+        self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
+        if self.node_params.adaptation:
+            self.create_subscription(JointState, contract.TOPIC_RLS_ESTIMATES,
+                                     self._on_estimates, contract_qos(depth=100))
+        self.pending_estimate: tuple[int, tuple[float, ...]] | None = None
+        self.create_timer(0.5, self._publish_diagnostics)
+        self.last_status = "safe"
+        self.get_logger().info("model-following controller up (adaptation "
+                               f"{'on' if self.node_params.adaptation else 'off'})")
+
+    def _on_estimates(self, msg: JointState) -> None:
+        # Applied at the first sample stamped after the estimate, as rotor_sim does,
+        # whatever the order in which the two topics arrive.
+        values = pick(msg, contract.RLS_ESTIMATE_NAMES[:13])
+        if values is None:
+            self.counts["estimates_rejected"] += 1
+            self.get_logger().warning("estimates not used: message lacks some of p1..p13",
+                                      throttle_duration_sec=5.0)
+            return
+        self.pending_estimate = (_stamp_ns(msg), tuple(values))
+
+    def _apply_estimate(self, sample_ns: int) -> None:
+        if self.pending_estimate is None or self.pending_estimate[0] >= sample_ns:
+            return
+        _, values = self.pending_estimate
+        self.pending_estimate = None
+        try:
+            self.ctrl.set_model(values)
+            self.counts["estimates_used"] += 1
+        except ConfigError as err:
+            self.counts["estimates_rejected"] += 1
+            self.get_logger().warning(f"estimates not used: {err}", throttle_duration_sec=5.0)
+
+    def _on_encoders(self, msg: JointState) -> None:
+        angles = pick(msg, contract.HELI3DOF.encoder_joints)
+        ns = _stamp_ns(msg)
+        self._apply_estimate(ns)
+        t = stamp_seconds(ns)
+        out = self.ctrl.bad_sample(t) if angles is None else self.ctrl.step(t, *angles)
+        self.counts["samples"] += 1
+        self.counts["bad_samples"] += out.status != "ok"
+        self.counts["saturated_samples"] += out.saturated
+        law = out.law
+        self.counts["guarded_samples"] += bool(out.status == "ok" and law is not None
+                                               and (law.cos_guard or law.thrust_guard))
+        self.last_status = out.status
+        self.pub_cmd.publish(Float64MultiArray(data=list(out.voltage)))
+        self.pub_state.publish(joint_state(contract.MFC_STATE_NAMES, msg.header.stamp,
+                                           position=state_values(out, self.ctrl.model_updates)))
+
+    def _publish_diagnostics(self) -> None:
+        level = DiagnosticStatus.OK if self.last_status == "ok" else DiagnosticStatus.WARN
+        values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
+        values.append(KeyValue(key="status", value=self.last_status))
+        values += [KeyValue(key=f"p{i + 1}", value=repr(v)) for i, v in enumerate(self.ctrl.p)]
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=level, name=f"{self.get_name()}: controller", message=self.last_status,
+            hardware_id="mfc", values=values)])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Entry point of ``mfc_node``."""
+    sys.exit(run_node(MfcNode, args))
+
+
+if __name__ == "__main__":
+    main()

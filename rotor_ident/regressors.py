@@ -1,0 +1,121 @@
+"""Regressors of the helicopter model for identification, Sections 4 and 5.
+
+Model (1), linear in the parameters, axis by axis::
+
+    eps''   = [cos eps, sin eps, eps', u1 cos theta, 1] . (p1, p2, p3, p4, p11)
+    theta'' = [cos theta, sin theta, theta', u2, 1]     . (p5, p6, p7, p8, p12)
+    phi''   = [phi', u1 sin theta, 1]                   . (p9, p10, p13)
+
+Differential form (18): the left sides and the rates come from filtered
+differentiators of the encoder angles.
+
+Integral form (24)-(30): apply the double window integral
+``I2[f](t) = int_{t-L}^{t} int_{tau-L}^{tau} f(s) ds dtau`` (``L = n T``) to
+both sides. With ``F`` a primitive of ``f`` and ``G`` a primitive of ``F``,
+``I2[f](t) = G(t) - 2 G(t-L) + G(t-2L)``; for ``f = x''`` that is
+``x(t) - 2 x(t-L) + x(t-2L)`` (25), and for ``f = x'`` it is the second
+difference of the primitive of ``x``. So every column is a second difference
+over 2L of a running integral, and no velocity or acceleration is needed.
+
+The running integrals use *every* sample (trapezoid rule at Ts), not only the
+update instants kT: sampling the inputs at kT alone injects the encoder noise
+(errata.md). The printed windows mix ``n`` and ``n - 1``; here both windows
+are exactly ``L = n T`` long, so identity (25) holds exactly for exact data
+and the constant column of Section 5.2 is ``L^2`` (printed ``T^2 (n-1)^2``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+# Columns of the running double integrals, in this order.
+_D_NAMES = ("cos_eps", "sin_eps", "cos_theta", "sin_theta", "u1_cos_theta", "u1_sin_theta",
+            "u2", "one")
+
+
+class IntegralWindows:
+    """Running integrals of the model's signals, kept for the last 2N samples.
+
+    Parameters
+    ----------
+    n_samples : int
+        Samples per window, ``N = L / Ts`` (> 0).
+    """
+
+    def __init__(self, n_samples: int) -> None:
+        self.n = n_samples
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every sample (the windows fill again from the next one)."""
+        self._ring = np.zeros((2 * self.n + 1, 3 + 3 + len(_D_NAMES)))
+        self._count = 0
+        self._prev: tuple[Array, Array] | None = None
+        self._c = np.zeros(len(_D_NAMES))
+        self._d = np.zeros(len(_D_NAMES))
+        self._e = np.zeros(3)
+
+    @property
+    def full(self) -> bool:
+        """Two whole windows of samples are in: the regressors exist."""
+        return self._count >= 2 * self.n + 1
+
+    def add(self, dt: float, angles: tuple[float, float, float],
+            u_held: tuple[float, float]) -> None:
+        """Add a sample taken ``dt`` s after the previous one.
+
+        ``u_held = (u1, u2)`` is the input held over that interval (the
+        command that answered the previous sample).
+        """
+        eps, th, _ = angles
+        s = np.array([math.cos(eps), math.sin(eps), math.cos(th), math.sin(th), math.cos(th),
+                      math.sin(th), 1.0, 1.0])
+        a = np.asarray(angles, dtype=float)
+        if self._prev is not None:
+            s_prev, a_prev = self._prev
+            mult = np.array([1.0, 1.0, 1.0, 1.0, u_held[0], u_held[0], u_held[1], 1.0])
+            c_new = self._c + dt * mult * (s_prev + s) / 2
+            self._d = self._d + dt * (self._c + c_new) / 2
+            self._c = c_new
+            self._e = self._e + dt * (a_prev + a) / 2
+        self._prev = (s, a)
+        self._ring[self._count % len(self._ring)] = np.concatenate([a, self._e, self._d])
+        self._count += 1
+
+    def second_difference(self) -> Array:
+        """``R(k) - 2 R(k - N) + R(k - 2N)`` of every running column, shape (14,)."""
+        m = len(self._ring)
+        k = self._count - 1
+        return self._ring[k % m] - 2 * self._ring[(k - self.n) % m] + \
+            self._ring[(k - 2 * self.n) % m]
+
+    def regressors(self, with_constant: bool) -> list[tuple[Array, float]]:
+        """``(v_i, w_i)`` of the three axes (30)/(34) at the latest sample."""
+        d2 = self.second_difference()
+        ang, e, d = d2[:3], d2[3:6], dict(zip(_D_NAMES, d2[6:], strict=True))
+        rows = [
+            ([d["cos_eps"], d["sin_eps"], e[0], d["u1_cos_theta"]], ang[0]),
+            ([d["cos_theta"], d["sin_theta"], e[1], d["u2"]], ang[1]),
+            ([e[2], d["u1_sin_theta"]], ang[2]),
+        ]
+        return [(np.array([*v, d["one"]] if with_constant else v), float(w)) for v, w in rows]
+
+
+def differential_regressors(angles: tuple[float, float, float],
+                            rates: tuple[float, float, float],
+                            accel: tuple[float, float, float], u_held: tuple[float, float],
+                            with_constant: bool) -> list[tuple[Array, float]]:
+    """``(v_i, w_i)`` of the differential form (18) from differentiated signals."""
+    eps, th, _ = angles
+    u1, u2 = u_held
+    rows = [
+        ([math.cos(eps), math.sin(eps), rates[0], u1 * math.cos(th)], accel[0]),
+        ([math.cos(th), math.sin(th), rates[1], u2], accel[1]),
+        ([rates[2], u1 * math.sin(th)], accel[2]),
+    ]
+    return [(np.array([*v, 1.0] if with_constant else v), float(w)) for v, w in rows]

@@ -1,0 +1,126 @@
+"""The helicopter + model-following + identifier loop in one process (``rotor_sim heli3dof``).
+
+The same cores as the three nodes: :class:`PlantCore` around :class:`HeliRig`,
+:class:`MfcController` and :class:`HeliIdentifier`, in the order of the
+lock-step handshake over DDS: sample k goes to the identifier (with the inputs
+held since sample k-1) and to the controller; the controller's command answers
+sample k; the plant integrates to sample k+1. An estimate made at sample k is
+used by the controller from sample k+1 on (over DDS it arrives on its own
+topic, after the controller has answered sample k).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotor_control.mfc_controller import MfcController, MfcParams
+from rotor_ident.identifier import HeliIdentifier, IdentParams
+from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
+from rotor_plant.paramspec import build, split_params
+from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
+from rotor_plant.plant_node import PlantNodeParams
+from rotor_plant.scenarios import Scenario
+
+ADAPTATIONS = ("none", "differential", "integral", "integral_disturbance")
+P_COLUMNS = tuple(f"p{i}" for i in range(1, 14))
+# Columns of a recorded run, one row per sample.
+COLUMNS = ("t", "elevation", "pitch", "travel", "elevation_ref", "travel_ref", "u_m1", "u_m2",
+           "voltage_front", "voltage_back", "e1", "e2", "saturated", "guarded",
+           *P_COLUMNS)
+
+
+@dataclass(frozen=True)
+class HeliRunSetup:
+    """Validated parameters of one closed-loop run."""
+
+    node: PlantNodeParams
+    rig: HeliRigParams
+    mfc: MfcParams
+    ident: IdentParams
+    adaptation: str
+    scenario: Scenario
+    plant_flat: Mapping[str, Any]
+
+
+def setup_run(plant_flat: Mapping[str, Any], mfc_flat: Mapping[str, Any],
+              rls_flat: Mapping[str, Any], scenario: Scenario, seed: int,
+              adaptation: str) -> HeliRunSetup:
+    """Combine the config files, the scenario, the seed and the adaptation scheme.
+
+    ``adaptation`` is ``none`` or one of the identifier's regressor forms.
+    """
+    flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
+    rig_flat, node_flat = split_params(HeliRigParams, flat)
+    node = build(PlantNodeParams, node_flat)
+    rig = build(HeliRigParams, rig_flat)
+    form = adaptation if adaptation != "none" else rls_flat.get("form", "integral")
+    ident = build(IdentParams, {**rls_flat, "form": form})
+    mfc = build(MfcParams, dict(mfc_flat))
+    return HeliRunSetup(node, rig, mfc, ident, adaptation, scenario, flat)
+
+
+def run_closed_loop(setup: HeliRunSetup) -> NDArray[np.float64]:
+    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
+    n = setup.node
+    rig = HeliRig(setup.rig, np.random.default_rng(n.seed))
+    core = PlantCore(rig, 2, 1.0 / n.sensor_rate, 1.0 / n.plant_rate, n.command_timeout,
+                     setup.scenario.duration)
+    ctrl = MfcController(setup.mfc)
+    ident = HeliIdentifier(setup.ident) if setup.adaptation != "none" else None
+    rows: list[tuple[float, ...]] = []
+    reading: list[tuple[float, HeliReading]] = []
+    u_held = (0.0, 0.0)
+    errors = (0.0, 0.0)
+
+    def on_sample(t: float) -> None:
+        reading.append((stamp_seconds(stamp_ns(t)), rig.read()))
+
+    core.take_sample(on_sample)
+    while not core.finished:
+        t, r = reading.pop()
+        angles = (r.elevation, r.pitch, r.travel)
+        updated = ident is not None and ident.observe(t, angles, u_held, errors)
+        out = ctrl.step(t, *angles)
+        law = out.law
+        if law is not None:
+            errors = (law.e[0], law.e[2])
+        rows.append((t, *angles, *out.reference, *out.voltage, *errors, float(out.saturated),
+                     float(law is not None and (law.cos_guard or law.thrust_guard)), *ctrl.p))
+        if updated and ident is not None:
+            ctrl.set_model(ident.estimates())
+        core.command(list(out.voltage))
+        u_held = (out.voltage[0] + out.voltage[1], out.voltage[0] - out.voltage[1])
+        core.step_sample(on_sample)
+    return np.array(rows)
+
+
+def summarize(setup: HeliRunSetup, run: NDArray[np.float64]) -> dict[str, Any]:
+    """Tracking figures of a run, and the final estimates beside the true values.
+
+    Errors are reference minus encoder reading; the RMS is taken over the whole
+    run (the paper's figures show whole runs).
+    """
+    col = {c: i for i, c in enumerate(COLUMNS)}
+    e = run[:, [col["e1"], col["e2"]]]
+    v = run[:, [col["voltage_front"], col["voltage_back"]]]
+    truth = true_p(setup.rig)
+    final = run[-1, col["p1"]:col["p13"] + 1]
+    return {
+        "adaptation": setup.adaptation,
+        "duration": float(run[-1, 0] - run[0, 0]) if len(run) else 0.0,
+        "samples": len(run),
+        "rms_error": {"elevation": float(np.sqrt(np.mean(e[:, 0] ** 2))),
+                      "travel": float(np.sqrt(np.mean(e[:, 1] ** 2)))},
+        "peak_error": {"elevation": float(np.max(np.abs(e[:, 0]))),
+                       "travel": float(np.max(np.abs(e[:, 1])))},
+        "control_effort_rms": [float(x) for x in np.sqrt(np.mean(v ** 2, axis=0))],
+        "saturation_fraction": float(np.mean(run[:, col["saturated"]])),
+        "guarded_fraction": float(np.mean(run[:, col["guarded"]])),
+        "final_p": {f"p{i + 1}": float(final[i]) for i in range(13)},
+        "true_p": {f"p{i + 1}": float(truth[i]) for i in range(13)},
+    }

@@ -1,0 +1,206 @@
+"""The emulated Quanser 3-DOF helicopter: model (1), motors, stops, encoders.
+
+:class:`HeliRig` is the pure core behind ``heli3dof_node`` and ``rotor_sim
+heli3dof``. It holds the motor voltages (zero-order hold, clamped to the
+amplifier's (0, 5) V), integrates the model with fixed-step RK4, keeps
+elevation and pitch within their mechanical stops and reads the optical
+encoders (12, 12 and 13 bits, Section 4.2). The "true" plant may differ from
+the nominal one: scale factors on p1..p10 and constant disturbance torques
+(Section 5.2's M_eps, M_theta, M_phi) make the unmodelled effects the
+identifier of the paper has to cope with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rotor_plant.errors import ConfigError
+from rotor_plant.heli_model import HeliConstants, accelerations, derive_p
+from rotor_plant.paramspec import spec
+
+
+@dataclass(frozen=True)
+class HeliTruePlant:
+    """How the emulated ("true") plant departs from the nominal model."""
+
+    p_scale: tuple[float, ...] = spec((1.0,) * 10, "factors on p1..p10 of the nominal "
+                                      "constants (1 = nominal), 10 numbers [-]",
+                                      low=-10.0, high=10.0)
+    torque_elevation: float = spec(0.0, "constant disturbance torque on elevation [N m] "
+                                   "(M_eps of Section 5.2)", low=-5.0, high=5.0)
+    torque_pitch: float = spec(0.0, "constant disturbance torque on pitch [N m]",
+                               low=-5.0, high=5.0)
+    torque_travel: float = spec(0.0, "constant disturbance torque on travel [N m]",
+                                low=-5.0, high=5.0)
+
+    def __post_init__(self) -> None:
+        if len(self.p_scale) != 10:
+            raise ConfigError(f"parameter 'true_plant.p_scale' has {len(self.p_scale)} "
+                              "numbers: expected 10 (one per p1..p10)")
+
+
+@dataclass(frozen=True)
+class HeliMotors:
+    """Power amplifier range of both motors (Section 4.2: (0, 5) V)."""
+
+    voltage_min: float = spec(0.0, "lowest motor voltage [V]", low=-24.0, high=24.0)
+    voltage_max: float = spec(5.0, "highest motor voltage [V]", low=-24.0, high=24.0)
+
+    def __post_init__(self) -> None:
+        if not self.voltage_min < self.voltage_max:
+            raise ConfigError(f"parameters 'motors.voltage_min' = {self.voltage_min:g} and "
+                              f"'motors.voltage_max' = {self.voltage_max:g}: expected min < max")
+
+
+@dataclass(frozen=True)
+class HeliLimits:
+    """Mechanical stops (Section 2: elevation and pitch within about +-1 rad)."""
+
+    elevation_min: float = spec(-0.336, "elevation stop, lower [rad]; the arm rests on it "
+                                "with the motors off (Section 4.2)", low=-1.5, high=0.0)
+    elevation_max: float = spec(1.0, "elevation stop, upper [rad]", low=0.0, high=1.5)
+    pitch_min: float = spec(-1.0, "pitch stop, lower [rad]", low=-1.5, high=0.0)
+    pitch_max: float = spec(1.0, "pitch stop, upper [rad]", low=0.0, high=1.5)
+
+
+@dataclass(frozen=True)
+class HeliEncoders:
+    """Optical encoders (Section 4.2: 12, 12 and 13 bits)."""
+
+    elevation_counts_per_rev: int = spec(4096, "elevation encoder [counts/rev]",
+                                         low=1, high=2**24)
+    pitch_counts_per_rev: int = spec(4096, "pitch encoder [counts/rev]", low=1, high=2**24)
+    travel_counts_per_rev: int = spec(8192, "travel encoder [counts/rev]", low=1, high=2**24)
+
+
+@dataclass(frozen=True)
+class HeliInitial:
+    """Pose at start-up."""
+
+    at_rest: bool = spec(True, "start on the lower elevation stop, level, motors off (as the "
+                         "rig is switched on); false: use the values below")
+    elevation: float = spec(0.0, "initial elevation [rad] (when at_rest is false)",
+                            low=-1.5, high=1.5)
+    pitch: float = spec(0.0, "initial pitch [rad] (when at_rest is false)", low=-1.5, high=1.5)
+    travel: float = spec(0.0, "initial travel [rad] (when at_rest is false)",
+                         low=-100.0, high=100.0)
+
+
+@dataclass(frozen=True)
+class HeliRigParams:
+    """Everything the emulated helicopter needs (config/heli3dof.yaml)."""
+
+    constants: HeliConstants = field(default_factory=HeliConstants)
+    true_plant: HeliTruePlant = field(default_factory=HeliTruePlant)
+    motors: HeliMotors = field(default_factory=HeliMotors)
+    limits: HeliLimits = field(default_factory=HeliLimits)
+    encoders: HeliEncoders = field(default_factory=HeliEncoders)
+    initial: HeliInitial = field(default_factory=HeliInitial)
+
+
+def true_p(params: HeliRigParams) -> tuple[float, ...]:
+    """``p1..p13`` of the emulated plant: scaled nominal p, disturbance torques / J."""
+    tp, c = params.true_plant, params.constants
+    p = tuple(a * s for a, s in zip(derive_p(c), tp.p_scale, strict=True))
+    return (*p, tp.torque_elevation / c.J_eps, tp.torque_pitch / c.J_theta,
+            tp.torque_travel / c.J_phi)
+
+
+@dataclass(frozen=True)
+class HeliReading:
+    """One encoder sample [rad]."""
+
+    t: float
+    elevation: float
+    pitch: float
+    travel: float
+
+
+class HeliRig:
+    """State and evolution of the helicopter under motor voltages.
+
+    Parameters
+    ----------
+    params : HeliRigParams
+    rng : numpy.random.Generator
+        Unused by the model itself (the encoders are noise-free quantisers);
+        taken for the same construction as every rig core.
+    """
+
+    def __init__(self, params: HeliRigParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self.rng = rng
+        self.p = true_p(params)
+        self.t = 0.0
+        self.x = self.initial_state()
+        self.voltage = (0.0, 0.0)
+        e = params.encoders
+        self._q = (2 * math.pi / e.elevation_counts_per_rev,
+                   2 * math.pi / e.pitch_counts_per_rev, 2 * math.pi / e.travel_counts_per_rev)
+
+    def initial_state(self) -> tuple[float, ...]:
+        """Start-up state ``(eps, eps', theta, theta', phi, phi')``."""
+        ini, lim = self.params.initial, self.params.limits
+        if ini.at_rest:
+            return (lim.elevation_min, 0.0, 0.0, 0.0, 0.0, 0.0)
+        eps = min(max(ini.elevation, lim.elevation_min), lim.elevation_max)
+        th = min(max(ini.pitch, lim.pitch_min), lim.pitch_max)
+        return (eps, 0.0, th, 0.0, ini.travel, 0.0)
+
+    def set_voltage(self, front: float, back: float) -> bool:
+        """Hold new motor voltages (zero-order hold); return True if any was clamped."""
+        m = self.params.motors
+        out = (min(max(front, m.voltage_min), m.voltage_max),
+               min(max(back, m.voltage_min), m.voltage_max))
+        self.voltage = out
+        return out != (front, back)
+
+    def derivative(self, x: tuple[float, ...]) -> tuple[float, ...]:
+        """Vector field of (1) at the held voltages, length 6."""
+        vf, vb = self.voltage
+        a = accelerations(self.p, x, vf + vb, vf - vb)
+        return (x[1], a[0], x[3], a[1], x[5], a[2])
+
+    def advance(self, dt: float, max_step: float) -> None:
+        """Integrate ``dt`` seconds with RK4 steps of at most ``max_step``.
+
+        The stops are inelastic (restitution 0): an angle that would pass a
+        stop is put on it and its rate into the stop is zeroed. A resting arm
+        stays on its stop because its acceleration into the stop is cut each
+        step.
+        """
+        if dt <= 0:
+            return
+        n = max(1, math.ceil(dt / max_step - 1e-9))
+        h = dt / n
+        for _ in range(n):
+            x = self.x
+            k1 = self.derivative(x)
+            k2 = self.derivative(tuple(a + h / 2 * b for a, b in zip(x, k1, strict=True)))
+            k3 = self.derivative(tuple(a + h / 2 * b for a, b in zip(x, k2, strict=True)))
+            k4 = self.derivative(tuple(a + h * b for a, b in zip(x, k3, strict=True)))
+            self.x = self._stops(tuple(a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e
+                                       in zip(x, k1, k2, k3, k4, strict=True)))
+            self.t += h
+
+    def _stops(self, x: tuple[float, ...]) -> tuple[float, ...]:
+        lim = self.params.limits
+        s = list(x)
+        for i, lo, hi in ((0, lim.elevation_min, lim.elevation_max),
+                          (2, lim.pitch_min, lim.pitch_max)):
+            if s[i] < lo:
+                s[i], s[i + 1] = lo, max(s[i + 1], 0.0)
+            elif s[i] > hi:
+                s[i], s[i + 1] = hi, min(s[i + 1], 0.0)
+        return tuple(s)
+
+    def read(self) -> HeliReading:
+        """Encoder readings now: each angle rounded to its encoder's count."""
+        q = self._q
+        x = self.x
+        return HeliReading(self.t, q[0] * math.floor(x[0] / q[0] + 0.5),
+                           q[1] * math.floor(x[2] / q[1] + 0.5),
+                           q[2] * math.floor(x[4] / q[2] + 0.5))

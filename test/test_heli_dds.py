@@ -1,0 +1,115 @@
+"""heli3dof_node, mfc_node and rls_node as real processes over Fast DDS."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+from conftest import CONFIG, ROOT
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def test_plant_rests_on_its_stop_and_clamps_commands(procs, ros_node) -> None:
+    pub = ros_node.create_publisher(Float64MultiArray, "/heli3dof/motor_voltage", QOS)
+    seen: list[JointState] = []
+    diags: list[DiagnosticArray] = []
+
+    def on_enc(msg: JointState) -> None:
+        seen.append(msg)
+        pub.publish(Float64MultiArray(data=[7.0, -1.0] if len(seen) == 10 else [0.0, 0.0]))
+
+    ros_node.create_subscription(JointState, "/heli3dof/encoders", on_enc, QOS)
+    ros_node.create_subscription(DiagnosticArray, "/heli3dof/diagnostics", diags.append, QOS)
+    procs.node("rotor_plant.heli3dof_node", "-p", "mode:=lockstep", "-p", "stop_after:=2.0",
+               params_file=CONFIG / "heli3dof.yaml")
+    assert ros_node.spin_until(lambda: any(
+        d.status[0].message == "run finished" for d in diags), 60), len(seen)
+    assert len(seen) == 1000
+    assert list(seen[0].name) == ["elevation", "pitch", "travel"]
+    q = 2 * math.pi / 4096
+    assert abs(seen[-1].position[0] - (-0.336)) <= q / 2
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in seen]
+    assert set(np.diff(stamps)) == {2_000_000}
+    values = {kv.key: kv.value for kv in diags[-1].status[0].values}
+    assert values["clamped"] == "1"
+    assert values["commands_valid"] == "1000"
+    topics = dict(ros_node.get_topic_names_and_types())
+    assert "/heli3dof/tachometers" not in topics
+
+
+def _run(args: list[str], env, cwd=ROOT, timeout=180) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", *args], env=env, cwd=cwd,
+                          capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def test_rig_lockstep_without_adaptation_equals_rotor_sim(ros_env, tmp_path) -> None:
+    args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "6", "--seed", "2"]
+    rig = _run(["rotor_plant.bringup", *args, "--mode", "lockstep", "--csv",
+                str(tmp_path / "rig.csv")], ros_env)
+    assert rig.returncode == 0, rig.stderr
+    sim = _run(["rotor_plant.sim", *args, "--csv", str(tmp_path / "sim.csv")], ros_env)
+    assert sim.returncode == 0, sim.stderr
+    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape == (3000, 27)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_identifier_estimates_change_the_law_while_it_runs(ros_env) -> None:
+    """Three processes; the controller takes the identifier's estimates and tracks better."""
+    args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "20", "--json"]
+    adaptive = _run(["rotor_plant.bringup", *args, "--mode", "lockstep", "--adaptation",
+                     "integral_disturbance"], ros_env)
+    assert adaptive.returncode == 0, adaptive.stderr
+    s = json.loads(adaptive.stdout)
+    # Updates every T = 10 ms once the windows (2 s) hold valid samples.
+    assert s["controller_model_updates"] > 1000
+    assert s["final_p"]["p11"] < -0.05                 # the elevation torque was found
+    fixed = _run(["rotor_plant.sim", *args], ros_env)
+    assert fixed.returncode == 0, fixed.stderr
+    none = json.loads(fixed.stdout)
+    assert s["rms_error"]["travel"] < 0.7 * none["rms_error"]["travel"]
+    assert s["rms_error"]["elevation"] < 0.7 * none["rms_error"]["elevation"]
+
+
+def test_identifier_reset_service_restores_the_initial_estimates(procs, ros_node) -> None:
+    enc = ros_node.create_publisher(JointState, "/heli3dof/encoders", QOS)
+    estimates: list[JointState] = []
+    diags: list[DiagnosticArray] = []
+    ros_node.create_subscription(JointState, "/heli3dof/rls_estimates", estimates.append, QOS)
+    ros_node.create_subscription(DiagnosticArray, "/heli3dof/diagnostics", diags.append, QOS)
+    procs.node("rotor_ident.rls_node", "-p", "window:=10", params_file=CONFIG / "rls.yaml")
+    client = ros_node.create_client(Trigger, "/heli3dof/rls_node/reset")
+    assert ros_node.spin_until(client.service_is_ready, 30)
+    assert ros_node.spin_until(lambda: enc.get_subscription_count() > 0, 30)
+    for k in range(300):                 # 0.6 s of a moving arm: windows of 2 x 0.1 s fill
+        msg = JointState(name=["elevation", "pitch", "travel"],
+                         position=[0.1 * math.sin(3 * k * 0.002), 0.05, 0.01 * k])
+        msg.header.stamp.nanosec = 2_000_000 * k
+        enc.publish(msg)
+        ros_node.spin_until(lambda: False, 0.001)
+    assert ros_node.spin_until(lambda: len(estimates) >= 40, 30), len(estimates)
+    names = list(estimates[-1].name)
+    assert names[:13] == [f"p{i}" for i in range(1, 14)]
+    assert names[13:] == ["trace_elevation", "trace_pitch", "trace_travel", "lambda",
+                          "updates"]
+    future = client.call_async(Trigger.Request())
+    assert ros_node.spin_until(future.done, 30)
+    assert future.result().success
+    n = len(diags)
+
+    def reset_seen() -> bool:
+        return any({kv.key: kv.value for kv in d.status[0].values}["updates"] == "0"
+                   for d in diags[n:])
+
+    assert estimates[-1].position[-1] >= 40          # updates counted before the reset
+    assert ros_node.spin_until(reset_seen, 10)
