@@ -28,7 +28,9 @@ demo: $(STAMP)
 	$(PY) -m rotor_plant.analysis trms
 	mkdir -p runs
 	$(PY) -m rotor_plant.bringup trms --scenario pitch_disturbance --mode realtime \
-		--csv runs/demo_pitch_disturbance.csv --log runs/demo_nodes.log
+		--csv runs/demo_pitch_disturbance.csv --log runs/demo_nodes.log \
+		--bag runs/demo.mcap --overwrite
+	$(PY) -m rotor_bag.review runs/demo.mcap --plot runs/demo.png
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -2,12 +2,15 @@
 
     rig trms [--scenario NAME] [--duration S] [--seed N] [--mode realtime|lockstep]
     rig heli3dof [--adaptation none|differential|integral|integral_disturbance] ...
+    rig ... [--bag PATH [--overwrite]] [--foxglove [PORT]]
 
 Starts the plant node, the controller node and (helicopter with adaptation)
 the identifier node as separate processes, as a launch file would; watches
 their topics from a monitor node in this process; lets the plant end the run
 after the scenario's duration; stops the other nodes; and prints the figures
-of what went over DDS.
+of what went over DDS. ``--bag`` records every topic of the run (the plant
+starts only once the recorder is subscribed to everything, so that nothing is
+missed); ``--foxglove`` serves the live graph to Foxglove.
 """
 
 from __future__ import annotations
@@ -59,9 +62,11 @@ def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def node_command(module: str, params_file: Path, overrides: dict[str, Any]) -> list[str]:
+def node_command(module: str, params_file: Path | None, overrides: dict[str, Any]) -> list[str]:
     """Command line that runs a node module with a parameter file and overrides."""
-    cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
+    cmd = [sys.executable, "-m", module, "--ros-args"]
+    if params_file is not None:
+        cmd += ["--params-file", str(params_file)]
     for name, value in overrides.items():
         cmd += ["-p", f"{name}:={ros_value(value)}"]
     return cmd
@@ -72,7 +77,7 @@ class NodeProc:
     """One process of the graph: module, parameter file, overrides."""
 
     module: str
-    params_file: Path
+    params_file: Path | None
     overrides: dict[str, Any] = field(default_factory=dict)
     fqn: str = ""                   # fully qualified node name, to await its subscriptions
 
@@ -88,6 +93,16 @@ class Graph:
     rows: Callable[[Monitor], np.ndarray]
     duration: float
     extra: Callable[[Monitor], dict[str, Any]] = lambda m: {}
+    recorder: NodeProc | None = None
+
+
+def recorder_proc(path: str, overwrite: bool) -> NodeProc:
+    """The recorder process of a run (records every topic of the graph)."""
+    return NodeProc("rotor_bag.recorder_node", None, {"path": path, "overwrite": overwrite},
+                    fqn=f"/{RECORDER_NAME}")
+
+
+RECORDER_NAME = "mcap_recorder"
 
 
 def _stop(proc: subprocess.Popen[bytes], timeout: float = 5.0) -> int:
@@ -114,8 +129,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     # they must see sample 0.
     waiters = [monitor.get_fully_qualified_name(), *(n.fqn for n in graph.others if n.fqn)]
     graph.plant.overrides.update({"mode": mode, "stop_after": graph.duration,
-                                  "wait_for_controller": True,
-                                  "await_subscribers": ",".join(waiters)})
+                                  "wait_for_controller": True})
     out = subprocess.DEVNULL if log is None else log
 
     def start(n: NodeProc) -> subprocess.Popen[bytes]:
@@ -123,15 +137,21 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                                 stdout=out, stderr=subprocess.STDOUT)
 
     t_start = time.monotonic()
-    procs = {n.module.rsplit(".", 1)[-1]: start(n) for n in graph.others}
-    # The plant waits for the subscribers of its samples, but the monitor also
-    # reads topics the other nodes publish: start the plant only once the
-    # monitor is matched with all of them, or their first seconds are lost.
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    if graph.recorder is not None:
+        waiters.append(graph.recorder.fqn)
+        procs["recorder"] = start(graph.recorder)
+    procs.update({n.module.rsplit(".", 1)[-1]: start(n) for n in graph.others})
+    # The plant waits for the subscribers of its samples, but the monitor and the
+    # recorder also read topics the other nodes publish: start the plant only once
+    # they are matched with all of them, or the first seconds are lost.
+    recorder = graph.recorder.fqn if graph.recorder is not None else None
     matched = time.monotonic() + 30.0
-    while not monitor.all_matched() and time.monotonic() < matched:
+    while not monitor.all_matched(recorder) and time.monotonic() < matched:
         executor.spin_once(timeout_sec=0.05)
         if any(p.poll() is not None for p in procs.values()):
             break
+    graph.plant.overrides["await_subscribers"] = ",".join(waiters)
     plant = procs[graph.plant.module.rsplit(".", 1)[-1]] = start(graph.plant)
     # Real time: the run lasts its duration; lock-step at least 2x faster. The
     # margin covers discovery and start-up.
@@ -146,7 +166,10 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         while time.monotonic() - t_drain < 0.5:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        codes = {name: _stop(p) for name, p in procs.items()}
+        # The recorder last: it records the others' last words.
+        order = sorted(procs, key=lambda name: name == "recorder")
+        codes = {name: _stop(procs[name], 15.0 if name == "recorder" else 5.0)
+                 for name in order}
         monitor.destroy_node()
         rclpy.shutdown(context=ctx)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
@@ -288,7 +311,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
+    ap.add_argument("--bag", metavar="PATH", help="record every topic of the run to this "
+                    "MCAP file (mcap_recorder; review it with bag_review)")
+    ap.add_argument("--overwrite", action="store_true", help="with --bag: replace an "
+                    "existing file")
+    ap.add_argument("--foxglove", metavar="PORT", type=int, nargs="?", const=8765,
+                    help="serve the run live to Foxglove (foxglove_bridge) on "
+                    "ws://127.0.0.1:PORT (default 8765); layout: config/foxglove_layout.json")
     args = ap.parse_args(argv)
+    if args.bag and Path(args.bag).exists() and not args.overwrite:
+        sys.stderr.write(f"rig: bag '{args.bag}' exists (pass --overwrite to replace it)\n")
+        sys.exit(2)
     if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
     try:
@@ -296,6 +329,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rig: {err}\n")
         sys.exit(2)
+    if args.bag:
+        graph.recorder = recorder_proc(args.bag, args.overwrite)
+    if args.foxglove is not None:
+        graph.others.insert(0, NodeProc("rotor_bag.foxglove_bridge", None,
+                                        {"port": args.foxglove}))
+        sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
+                         "layout config/foxglove_layout.json)\n")
     columns = heli_closed_loop.COLUMNS if args.rig == "heli3dof" else trms_closed_loop.COLUMNS
     log = open(args.log, "w", encoding="utf-8") if args.log else None  # noqa: SIM115
     try:
@@ -319,6 +359,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
     else:
         sys.stdout.write(text(summary, info) + "\n")
+    if args.bag:
+        sys.stderr.write(f"rig: recorded to {args.bag} (bag_review {args.bag})\n")
     bad = {k: v for k, v in info["exit_codes"].items() if v not in (0, -2)}
     if bad:
         sys.stderr.write(f"rig: node exit codes {bad}\n")

@@ -40,7 +40,8 @@ def regulation_summary(t: ArrayLike, errors: ArrayLike, voltages: ArrayLike,
     dict
         ``settling_time`` [s] after ``event_time`` (``None`` if not settled by
         the end), ``peak_error`` and ``final_error`` per output [rad] (final:
-        max |error| over the last second), ``rms_error`` per output,
+        max |error| over the last second), ``rms_error`` per output (``None``
+        where no sample lies after ``event_time``),
         ``control_effort_rms`` per motor [V], ``saturation_fraction`` [-].
     """
     t = np.asarray(t, dtype=float)
@@ -49,22 +50,30 @@ def regulation_summary(t: ArrayLike, errors: ArrayLike, voltages: ArrayLike,
     sat = np.asarray(saturated, dtype=bool)
     after = t >= event_time
     outside = np.flatnonzero(after & (np.max(np.abs(e), axis=1) > band))
-    if outside.size == 0:
-        settle: float | None = 0.0
+    if not np.any(after):
+        settle: float | None = None
+    elif outside.size == 0:
+        settle = 0.0
     elif outside[-1] == len(t) - 1:
         settle = None
     else:
         settle = float(t[outside[-1] + 1] - event_time)
-    last = t >= t[-1] - 1.0
+    last = t >= t[-1] - 1.0 if len(t) else np.zeros(0, dtype=bool)
+
+    def stat(fn: Any, values: np.ndarray) -> float | None:
+        # No sample in the span (a run shorter than its event time): no figure.
+        return float(fn(values)) if values.size else None
+
     return {
         "duration": float(t[-1] - t[0]) if len(t) else 0.0,
         "samples": len(t),
         "event_time": event_time,
         "band": band,
         "settling_time": settle,
-        "peak_error": {n: float(np.max(np.abs(e[after, i]))) for i, n in enumerate(names)},
-        "final_error": {n: float(np.max(np.abs(e[last, i]))) for i, n in enumerate(names)},
-        "rms_error": {n: float(np.sqrt(np.mean(e[after, i] ** 2))) for i, n in enumerate(names)},
+        "peak_error": {n: stat(np.max, np.abs(e[after, i])) for i, n in enumerate(names)},
+        "final_error": {n: stat(np.max, np.abs(e[last, i])) for i, n in enumerate(names)},
+        "rms_error": {n: stat(lambda x: np.sqrt(np.mean(x)), e[after, i] ** 2)
+                      for i, n in enumerate(names)},
         "control_effort_rms": [float(x) for x in np.sqrt(np.mean(v ** 2, axis=0))],
         "saturation_fraction": float(np.mean(sat)) if len(sat) else 0.0,
     }

@@ -38,14 +38,23 @@ class Monitor(Node):
                                  self._on_cmd, qos)
         self.plant_topics = (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS)
 
-    def all_matched(self) -> bool:
-        """Every subscription not fed by the plant has all its publishers matched."""
+    def all_matched(self, recorder: str | None = None) -> bool:
+        """Every subscription not fed by the plant has all its publishers matched.
+
+        With ``recorder`` (a fully qualified node name), that node must also
+        subscribe each of these topics, matched with all publishers.
+        """
         for sub in self.subscriptions:
             if sub.topic_name.rsplit("/", 1)[-1] in self.plant_topics:
                 continue
             infos = self.get_publishers_info_by_topic(sub.topic_name)
             if not infos or sub.get_publisher_count() < len(infos):
                 return False
+            if recorder is not None:
+                subs = {f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                        for i in self.get_subscriptions_info_by_topic(sub.topic_name)}
+                if recorder not in subs:
+                    return False
         return True
 
     def _on_cmd(self, msg: Float64MultiArray) -> None:

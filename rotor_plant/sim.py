@@ -42,8 +42,8 @@ def format_summary(title: str, s: dict) -> str:
              f"(|error| <= {s['band']} rad after t = {s['event_time']} s): {settle}"]
     for key, label in (("peak_error", "peak |error|"), ("final_error", "final |error|"),
                        ("rms_error", "rms error")):
-        lines.append(f"  {label:14s} " + ", ".join(f"{k} {v:.4f} rad"
-                                                  for k, v in s[key].items()))
+        lines.append(f"  {label:14s} " + ", ".join(
+            f"{k} {'-' if v is None else f'{v:.4f}'} rad" for k, v in s[key].items()))
     lines.append("  control effort (rms) " + ", ".join(f"{v:.3f} V"
                                                      for v in s["control_effort_rms"]))
     lines.append(f"  saturated {100 * s['saturation_fraction']:.1f} % of samples")

@@ -14,7 +14,8 @@ import pytest
 from conftest import ROOT
 
 EXECUTABLES = ["trms_node", "tsmc_node", "heli3dof_node", "mfc_node", "rls_node",
-               "rotor_analysis", "rotor_sim", "rig"]
+               "mcap_recorder", "bag_replay", "foxglove_bridge", "rotor_analysis", "rotor_sim",
+               "rig", "bag_review"]
 
 
 def test_package_xml_is_format_3_ament_python() -> None:
@@ -48,7 +49,8 @@ def test_colcon_layout_is_what_ros2_run_executes(colcon_install: Path) -> None:
     share = colcon_install / "rotor_plant" / "share"
     assert (share / "ament_index" / "resource_index" / "packages" / "rotor_plant").is_file()
     for name in ("trms.yaml", "tsmc.yaml", "trms_scenarios.yaml", "fastdds_fast_discovery.xml",
-                 "heli3dof.yaml", "mfc.yaml", "rls.yaml", "heli3dof_scenarios.yaml"):
+                 "heli3dof.yaml", "mfc.yaml", "rls.yaml", "heli3dof_scenarios.yaml",
+                 "foxglove_layout.json"):
         assert (share / "rotor_plant" / "config" / name).is_file(), name
     assert (share / "rotor_plant" / "launch" / "trms.launch.py").is_file()
 

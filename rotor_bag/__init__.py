@@ -1,0 +1,1 @@
+"""Recording, review and replay of runs as rosbag2-compatible MCAP files."""
