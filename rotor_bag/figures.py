@@ -166,7 +166,8 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
     steps = []
     for name, u, e in (("elevation", st["u_m1"], e1), ("travel", st["u_m2"], e2)):
         times = _steps(t, u)
-        for start, end in zip(times, [*times[1:], float(t[-1]) + 1.0], strict=True):
+        for start, end in zip(times, [*times[1:], float(t[-1]) + 1.0][:len(times)],
+                              strict=True):
             steps.append({"output": name, "time": start,
                           "settling_time": _settling(t, e, start, end)})
     t_est, est = named_series(bag, f"{ns}/{contract.TOPIC_RLS_ESTIMATES}")

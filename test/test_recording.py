@@ -298,3 +298,29 @@ def test_foxglove_layout_is_the_generated_one_and_names_contract_topics() -> Non
     for topic in ("/trms/encoders", "/trms/tsmc_state", "/heli3dof/mfc_state",
                   "/heli3dof/rls_estimates"):
         assert f'"{topic}.' in text
+
+
+def test_review_of_a_helicopter_run_with_the_identifier(ros_env, tmp_path) -> None:
+    bag = tmp_path / "heli.mcap"
+    rig = subprocess.run([sys.executable, "-m", "rotor_plant.bringup", "heli3dof", "--mode",
+                          "lockstep", "--scenario", "paper_comparison", "--duration", "8",
+                          "--adaptation", "integral_disturbance", "--json", "--bag", str(bag)],
+                         env=ros_env, cwd=ROOT, capture_output=True, text=True, timeout=180,
+                         check=False)
+    assert rig.returncode == 0, rig.stderr
+    summary = json.loads(rig.stdout)
+    review = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(bag), "--json",
+                             "--plot", str(tmp_path / "heli.png")], env=ros_env,
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert review.returncode == 0, review.stderr
+    fig = json.loads(review.stdout)["rigs"]["heli3dof"]
+    assert fig["samples"] == 4000
+    for k in ("elevation", "travel"):
+        np.testing.assert_allclose(fig["rms_error"][k], summary["rms_error"][k], rtol=1e-12)
+    # The identifier's last estimate; rig reports the model in use at the last sample,
+    # which is the estimate of at most one update (10 ms) before.
+    np.testing.assert_allclose(fig["final_estimates"]["p11"], summary["final_p"]["p11"],
+                               rtol=0.01)
+    steps = [s for s in fig["reference_steps"] if s["output"] == "travel"]
+    assert [s["time"] for s in steps] == pytest.approx([7.5])   # u_M2 switches at 7.5 s (23)
+    assert (tmp_path / "heli.png").stat().st_size > 20_000
