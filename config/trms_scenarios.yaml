@@ -45,3 +45,21 @@ from_rest:
   duration: 15.0
   event_time: 0.0
   plant: {}
+faults:
+  description: >-
+    Fault injection (docs/reliability.md): the hovering beam loses its
+    tachometers (stuck for 1 s at 2 s), its main motor weakens to 70 % for 2 s
+    at 4 s, half the commands are lost for 1 s at 7 s, the encoders drop out
+    for 0.1 s at 9 s and glitch by +0.05 rad on pitch for 0.2 s at 10 s.
+  duration: 12.0
+  event_time: 2.0
+  plant:
+    initial.at_rest: false
+    initial.pitch: 0.0
+    initial.yaw: 0.0
+    initial.rotors_at_hover: true
+    faults.tacho_stuck: [2.0, 3.0]
+    faults.motor_gain: [4.0, 6.0, 0.7, 1.0]
+    faults.command_loss: [7.0, 8.0, 0.5]
+    faults.encoder_dropout: [9.0, 9.1]
+    faults.encoder_glitch: [10.0, 10.2, 0, 0.05]

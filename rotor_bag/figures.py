@@ -16,6 +16,8 @@ import yaml
 from rotor_bag.provenance import METADATA_PARAMETERS, METADATA_PROVENANCE
 from rotor_bag.reader import BagContents, decode
 from rotor_plant import contract
+from rotor_plant.errors import ConfigError
+from rotor_plant.faults import FaultParams
 from rotor_plant.metrics import regulation_summary
 
 BAND = 0.02        # rad: "settled" means every |error| stays within this
@@ -94,6 +96,17 @@ def _params_of(params: dict[str, dict[str, Any]], node: str) -> dict[str, Any]:
     return next((v for k, v in params.items() if k.rsplit("/", 1)[-1] == node), {})
 
 
+def fault_windows(bag: BagContents, plant_node: str) -> list[dict[str, Any]]:
+    """The injected-fault windows of the run, from the plant's stored parameters."""
+    plant = _params_of(node_parameters(bag), plant_node)
+    flat = {k.split(".", 1)[1]: tuple(v or ()) for k, v in plant.items()
+            if k.startswith("faults.")}
+    try:
+        return FaultParams(**flat).windows()
+    except (TypeError, ConfigError):
+        return []
+
+
 def trms_figures(bag: BagContents) -> dict[str, Any]:
     """Regulation figures of a TRMS run (errors from the encoders and the controller's
     offsets; settling after each disturbance pulse of the plant's parameters)."""
@@ -130,7 +143,7 @@ def trms_figures(bag: BagContents) -> dict[str, Any]:
             "control_effort_rms": whole["control_effort_rms"],
             "saturation_time": float(np.sum(sat) * dt),
             "watchdog_trips": int(diag.get("watchdog_trips", 0) or 0),
-            "plant_counters": diag}
+            "faults": fault_windows(bag, "trms_node"), "plant_counters": diag}
 
 
 def _steps(t: np.ndarray, u: np.ndarray) -> list[float]:
@@ -183,7 +196,8 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
             "saturation_time": float(np.sum(sat) * dt),
             "guarded_samples": int(np.sum((st["cos_guard"] > 0.5) | (st["thrust_guard"] > 0.5))),
             "watchdog_trips": int(diag.get("watchdog_trips", 0) or 0),
-            "final_estimates": final, "plant_counters": diag}
+            "final_estimates": final, "faults": fault_windows(bag, "heli3dof_node"),
+            "plant_counters": diag}
 
 
 def review(bag: BagContents) -> dict[str, Any]:

@@ -74,6 +74,11 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path) -> None:
     for k, rig in enumerate(rig_names):
         ax = axes[3 * k:3 * k + 3, 0]
         (_trms if rig == "trms" else _heli)(bag, ax)
+        for w in report["rigs"][rig].get("faults", ()):
+            for a in ax:        # injected faults: shaded where they were active
+                a.axvspan(w["start"], w["end"], color="red", alpha=0.12)
+            ax[0].text(w["start"], 1.0, w["fault"], transform=ax[0].get_xaxis_transform(),
+                       fontsize="x-small", color="darkred", va="bottom")
         for a in ax:
             a.grid(True, alpha=0.3)
             a.legend(loc="upper right", fontsize="small")

@@ -24,7 +24,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 MAGIC = b"\x89MCAP0\r\n"
 # What the mcap library raises on damaged input (it has no common base class).
 _DAMAGE = (McapError, ValueError, EOFError, OSError, KeyError, IndexError, struct.error,
-           UnicodeDecodeError, MemoryError, RuntimeError, zstandard.ZstdError)
+           UnicodeDecodeError, MemoryError, OverflowError, RuntimeError, zstandard.ZstdError)
 DEFAULT_LIMIT = 512 * 2**20         # bytes of one record or one decompressed chunk
 
 

@@ -42,7 +42,7 @@ from rotor_bag.tap import TapParams, TopicTap, describe_qos
 from rotor_bag.writer import BagExistsError, BagWriter
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
-from rotor_plant.ros_common import contract_qos
+from rotor_plant.ros_common import contract_qos, init_or_report
 from rotor_plant.ros_params import declare_and_load
 
 # Shutdown: keep taking messages until none came for _QUIET s (at most _DRAIN_MAX s).
@@ -159,7 +159,8 @@ def main(args: Sequence[str] | None = None) -> None:
         del frame
         stop["signal"] = signum
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if not init_or_report(args, signal_handler_options=SignalHandlerOptions.NO):
+        sys.exit(2)
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node: RecorderNode | None = None

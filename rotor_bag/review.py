@@ -68,6 +68,9 @@ def format_review(path: str, r: dict[str, Any]) -> str:
                                                          for v in fig["control_effort_rms"]))
         lines.append(f"  saturated {fig['saturation_time']:.3f} s; watchdog trips "
                      f"{fig['watchdog_trips']}")
+        for w in fig.get("faults", ()):
+            lines.append(f"  fault {w['fault']} from {w['start']:g} s to {w['end']:g} s "
+                         f"{w['values'] or ''}".rstrip())
         if fig.get("final_estimates"):
             est = fig["final_estimates"]
             lines.append("  final estimates: " + ", ".join(

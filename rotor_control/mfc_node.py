@@ -13,6 +13,7 @@ sample on; with it off it keeps the nominal model of its config.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ from rotor_plant import contract
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
 from rotor_plant.plant_core import stamp_seconds
-from rotor_plant.ros_common import contract_qos, joint_state, run_node
+from rotor_plant.ros_common import contract_qos, data_status, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
 
 _NAN = float("nan")
@@ -85,6 +86,7 @@ class MfcNode(Node):
         self.pending_estimate: tuple[int, tuple[float, ...]] | None = None
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
+        self.last_sample: float | None = None
         self.get_logger().info("model-following controller up (adaptation "
                                f"{'on' if self.node_params.adaptation else 'off'})")
 
@@ -118,6 +120,7 @@ class MfcNode(Node):
         t = stamp_seconds(ns)
         out = self.ctrl.bad_sample(t) if angles is None else self.ctrl.step(t, *angles)
         self.counts["samples"] += 1
+        self.last_sample = time.monotonic()
         self.counts["bad_samples"] += out.status != "ok"
         self.counts["saturated_samples"] += out.saturated
         law = out.law
@@ -129,12 +132,12 @@ class MfcNode(Node):
                                            position=state_values(out, self.ctrl.model_updates)))
 
     def _publish_diagnostics(self) -> None:
-        level = DiagnosticStatus.OK if self.last_status == "ok" else DiagnosticStatus.WARN
+        level, message = data_status(self.last_sample, self.last_status, time.monotonic())
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
         values.append(KeyValue(key="status", value=self.last_status))
         values += [KeyValue(key=f"p{i + 1}", value=repr(v)) for i, v in enumerate(self.ctrl.p)]
         msg = DiagnosticArray(status=[DiagnosticStatus(
-            level=level, name=f"{self.get_name()}: controller", message=self.last_status,
+            level=level, name=f"{self.get_name()}: controller", message=message,
             hardware_id="mfc", values=values)])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(msg)

@@ -12,6 +12,7 @@ lock-step mode and against a real-rig driver.
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -22,7 +23,7 @@ from std_msgs.msg import Float64MultiArray
 from rotor_control.tsmc_controller import TsmcController, TsmcOutput, TsmcParams
 from rotor_plant import contract
 from rotor_plant.plant_core import stamp_seconds
-from rotor_plant.ros_common import contract_qos, joint_state, run_node
+from rotor_plant.ros_common import contract_qos, data_status, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
 
 TOPIC_STATE = "tsmc_state"
@@ -63,6 +64,7 @@ class TsmcNode(Node):
         self.create_subscription(JointState, contract.TOPIC_TACHOMETERS, self._on_tacho, qos)
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
+        self.last_sample: float | None = None
         self.get_logger().info("TSMC controller up, waiting for samples")
 
     def _on_encoders(self, msg: JointState) -> None:
@@ -97,6 +99,7 @@ class TsmcNode(Node):
 
     def _publish(self, enc: JointState, out: TsmcOutput) -> None:
         self.counts["samples"] += 1
+        self.last_sample = time.monotonic()
         self.counts["bad_samples"] += out.status != "ok"
         self.counts["saturated_samples"] += out.saturated
         self.last_status = out.status
@@ -106,11 +109,11 @@ class TsmcNode(Node):
         self.pub_state.publish(joint_state(STATE_NAMES, enc.header.stamp, position=values))
 
     def _publish_diagnostics(self) -> None:
-        level = DiagnosticStatus.OK if self.last_status == "ok" else DiagnosticStatus.WARN
+        level, message = data_status(self.last_sample, self.last_status, time.monotonic())
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
         values.append(KeyValue(key="status", value=self.last_status))
         msg = DiagnosticArray(status=[DiagnosticStatus(
-            level=level, name=f"{self.get_name()}: controller", message=self.last_status,
+            level=level, name=f"{self.get_name()}: controller", message=message,
             hardware_id="tsmc", values=values)])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(msg)

@@ -17,20 +17,20 @@ from collections.abc import Sequence
 from builtin_interfaces.msg import Time as TimeMsg
 
 from rotor_plant import contract
-from rotor_plant.heli_rig import HeliRig, HeliRigParams
+from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams
 from rotor_plant.plant_node import PlantNode
 from rotor_plant.ros_common import joint_state, run_node
 
 
-def _publish(node: PlantNode, rig: HeliRig, stamp: TimeMsg) -> None:
-    r = rig.read()
+def _publish(node: PlantNode, r: HeliReading, stamp: TimeMsg) -> None:
     node.pub_encoders.publish(joint_state(node.contract.encoder_joints, stamp,
                                           position=(r.elevation, r.pitch, r.travel)))
 
 
 def make_node() -> PlantNode:
     """The helicopter plant node (parameters from the command line / params file)."""
-    return PlantNode("heli3dof_node", contract.HELI3DOF, HeliRigParams, HeliRig, _publish)
+    return PlantNode("heli3dof_node", contract.HELI3DOF, HeliRigParams, HeliRig, HeliReading,
+                     _publish)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -22,7 +22,7 @@ from rotor_control.mfc_controller import MfcController, MfcParams
 from rotor_ident.identifier import HeliIdentifier, IdentParams
 from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
+from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
 
@@ -68,21 +68,24 @@ def run_closed_loop(setup: HeliRunSetup) -> NDArray[np.float64]:
     """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
     n = setup.node
     rig = HeliRig(setup.rig, np.random.default_rng(n.seed))
-    core = PlantCore(rig, 2, 1.0 / n.sensor_rate, 1.0 / n.plant_rate, n.command_timeout,
-                     setup.scenario.duration)
+    core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,
+                    setup.scenario.duration, setup.rig.faults, n.seed, HeliReading)
     ctrl = MfcController(setup.mfc)
     ident = HeliIdentifier(setup.ident) if setup.adaptation != "none" else None
     rows: list[tuple[float, ...]] = []
-    reading: list[tuple[float, HeliReading]] = []
+    reading: list[tuple[float, HeliReading | None]] = []
     u_held = (0.0, 0.0)
     errors = (0.0, 0.0)
 
     def on_sample(t: float) -> None:
-        reading.append((stamp_seconds(stamp_ns(t)), rig.read()))
+        reading.append((stamp_seconds(stamp_ns(t)), core.sense(rig.read())))
 
     core.take_sample(on_sample)
     while not core.finished:
         t, r = reading.pop()
+        if r is None:                   # dropped by an injected fault: nobody answers
+            core.step_sample(on_sample)
+            continue
         angles = (r.elevation, r.pitch, r.travel)
         updated = ident is not None and ident.observe(t, angles, u_held, errors)
         out = ctrl.step(t, *angles)

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from rotor_plant.errors import ConfigError
+from rotor_plant.faults import FaultParams
 from rotor_plant.heli_model import HeliConstants, accelerations, derive_p
 from rotor_plant.paramspec import spec
 
@@ -40,6 +42,28 @@ class HeliTruePlant:
         if len(self.p_scale) != 10:
             raise ConfigError(f"parameter 'true_plant.p_scale' has {len(self.p_scale)} "
                               "numbers: expected 10 (one per p1..p10)")
+
+
+@dataclass(frozen=True)
+class HeliDisturbance:
+    """Torque pulses a user applies to the arm (a knock, a gust)."""
+
+    elevation: tuple[float, ...] = spec((), "torque pulses on elevation: flat triplets "
+                                        "[start s, duration s, torque N m, ...]")
+    pitch: tuple[float, ...] = spec((), "torque pulses on pitch: triplets as above")
+    travel: tuple[float, ...] = spec((), "torque pulses on travel: triplets as above")
+
+    def __post_init__(self) -> None:
+        for name in ("elevation", "pitch", "travel"):
+            pulses = getattr(self, name)
+            if len(pulses) % 3 or any(d < 0 for d in pulses[1::3]):
+                raise ConfigError(f"parameter 'disturbance.{name}': expected triplets "
+                                  "[start, duration >= 0, torque, ...]")
+
+
+def _pulses(pulses: tuple[float, ...], t: float) -> float:
+    return sum(pulses[k + 2] for k in range(0, len(pulses), 3)
+               if pulses[k] <= t < pulses[k] + pulses[k + 1])
 
 
 @dataclass(frozen=True)
@@ -99,6 +123,8 @@ class HeliRigParams:
     limits: HeliLimits = field(default_factory=HeliLimits)
     encoders: HeliEncoders = field(default_factory=HeliEncoders)
     initial: HeliInitial = field(default_factory=HeliInitial)
+    disturbance: HeliDisturbance = field(default_factory=HeliDisturbance)
+    faults: FaultParams = field(default_factory=FaultParams)
 
 
 def true_p(params: HeliRigParams) -> tuple[float, ...]:
@@ -112,6 +138,9 @@ def true_p(params: HeliRigParams) -> tuple[float, ...]:
 @dataclass(frozen=True)
 class HeliReading:
     """One encoder sample [rad]."""
+
+    ANGLES: ClassVar[tuple[str, ...]] = ("elevation", "pitch", "travel")
+    SPEEDS: ClassVar[tuple[str, ...]] = ()
 
     t: float
     elevation: float
@@ -158,10 +187,16 @@ class HeliRig:
         self.voltage = out
         return out != (front, back)
 
-    def derivative(self, x: tuple[float, ...]) -> tuple[float, ...]:
-        """Vector field of (1) at the held voltages, length 6."""
+    def derivative(self, t: float, x: tuple[float, ...]) -> tuple[float, ...]:
+        """Vector field of (1) at the held voltages and time ``t``, length 6."""
         vf, vb = self.voltage
-        a = accelerations(self.p, x, vf + vb, vf - vb)
+        p = self.p
+        d = self.params.disturbance
+        if d.elevation or d.pitch or d.travel:
+            c = self.params.constants
+            p = (*p[:10], p[10] + _pulses(d.elevation, t) / c.J_eps,
+                 p[11] + _pulses(d.pitch, t) / c.J_theta, p[12] + _pulses(d.travel, t) / c.J_phi)
+        a = accelerations(p, x, vf + vb, vf - vb)
         return (x[1], a[0], x[3], a[1], x[5], a[2])
 
     def advance(self, dt: float, max_step: float) -> None:
@@ -177,11 +212,13 @@ class HeliRig:
         n = max(1, math.ceil(dt / max_step - 1e-9))
         h = dt / n
         for _ in range(n):
-            x = self.x
-            k1 = self.derivative(x)
-            k2 = self.derivative(tuple(a + h / 2 * b for a, b in zip(x, k1, strict=True)))
-            k3 = self.derivative(tuple(a + h / 2 * b for a, b in zip(x, k2, strict=True)))
-            k4 = self.derivative(tuple(a + h * b for a, b in zip(x, k3, strict=True)))
+            x, t = self.x, self.t
+            k1 = self.derivative(t, x)
+            k2 = self.derivative(t + h / 2, tuple(a + h / 2 * b for a, b in
+                                                  zip(x, k1, strict=True)))
+            k3 = self.derivative(t + h / 2, tuple(a + h / 2 * b for a, b in
+                                                  zip(x, k2, strict=True)))
+            k4 = self.derivative(t + h, tuple(a + h * b for a, b in zip(x, k3, strict=True)))
             self.x = self._stops(tuple(a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e
                                        in zip(x, k1, k2, k3, k4, strict=True)))
             self.t += h

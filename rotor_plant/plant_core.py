@@ -11,7 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import Protocol
+from typing import Protocol, TypeVar
+
+import numpy as np
+
+from rotor_plant.faults import FaultInjector, FaultParams
+
+R = TypeVar("R")
 
 
 def stamp_ns(t: float, t0_ns: int = 0) -> int:
@@ -71,8 +77,10 @@ class PlantCore:
     """
 
     def __init__(self, rig: Rig, n_inputs: int, sample_period: float, max_step: float,
-                 command_timeout: float, stop_after: float = 0.0) -> None:
+                 command_timeout: float, stop_after: float = 0.0,
+                 faults: FaultInjector | None = None) -> None:
         self.rig = rig
+        self.faults = faults if faults is not None and faults.enabled else None
         self.n_inputs = n_inputs
         self.sample_period = sample_period
         self.max_step = max_step
@@ -103,12 +111,37 @@ class PlantCore:
         if self.finished:
             return "finished"
         self.counters.commands_valid += 1
+        applied = list(values)
+        if self.faults is not None:
+            kept = self.faults.command(self.rig.t, applied)
+            if kept is None:
+                return "faulted"                # lost or delayed by an injected fault
+        return self._apply(applied)
+
+    def _apply(self, values: Sequence[float]) -> str:
         self.last_command_t = self.rig.t
         self.watchdog_active = False
-        if self.rig.set_voltage(values[0], values[1]):
+        clamped = self.rig.set_voltage(values[0], values[1])
+        if self.faults is not None:
+            g = self.faults.motor_gains(self.rig.t)
+            if g != (1.0, 1.0):
+                v = self.rig.voltage
+                self.rig.set_voltage(v[0] * g[0], v[1] * g[1])
+        if clamped:
             self.counters.clamped += 1
             return "clamped"
         return "ok"
+
+    def sense(self, reading: R) -> R | None:
+        """The sensors' reading as published: the rig's, through the injected faults.
+
+        Call once per sample. ``None``: the sample is dropped (not published).
+        """
+        if self.faults is None:
+            return reading
+        # The sample's own time k Ts (inside take_sample), not the integrator's
+        # accumulated time, which may sit a rounding error before a window's edge.
+        return self.faults.reading(self.next_sample, reading)
 
     def _watchdog(self) -> None:
         if not self.watchdog_active and self.rig.t - self.last_command_t > self.command_timeout:
@@ -117,6 +150,9 @@ class PlantCore:
             self.rig.set_voltage(0.0, 0.0)
 
     def _integrate_to(self, target: float) -> None:
+        if self.faults is not None:
+            for values in self.faults.due_commands(self.rig.t):
+                self._apply(values)
         self.rig.advance(target - self.rig.t, self.max_step)
         self._watchdog()
         if self.stop_after > 0 and self.rig.t >= self.stop_after - 1e-12:
@@ -153,3 +189,18 @@ class PlantCore:
         self._integrate_to(self.next_sample)
         if not self.finished:
             self.take_sample(on_sample)
+
+
+def core_for(rig: Rig, n_inputs: int, sensor_rate: float, plant_rate: float,
+             command_timeout: float, stop_after: float, faults: FaultParams, seed: int,
+             reading_cls: type) -> PlantCore:
+    """The plant core of a node or an offline run, with its fault injector.
+
+    The faults draw from their own generator, seeded from ``seed`` apart from
+    the rig's sensor noise, so that switching a fault on leaves the noise of
+    the rest of the run unchanged.
+    """
+    injector = FaultInjector(faults, np.random.default_rng([seed, 1]), reading_cls.ANGLES,
+                             reading_cls.SPEEDS)
+    return PlantCore(rig, n_inputs, 1.0 / sensor_rate, 1.0 / plant_rate, command_timeout,
+                     stop_after, injector)

@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 from rotor_plant import contract
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
-from rotor_plant.plant_core import PlantCore, Rig, stamp_ns
+from rotor_plant.plant_core import Rig, core_for, stamp_ns
 from rotor_plant.ros_common import contract_qos
 from rotor_plant.ros_params import declare_and_load
 
@@ -73,12 +73,15 @@ class PlantNode(Node):
         The rig's parameter dataclass (its fields are the node's other parameters).
     make_rig : callable
         ``make_rig(rig_params, rng) -> rig`` (a :class:`rotor_plant.plant_core.Rig`).
+    reading_cls : type
+        The rig's reading dataclass (its ``ANGLES`` and ``SPEEDS`` name the
+        fields that sensor faults act on).
     publish_sample : callable
-        ``publish_sample(node, rig, stamp)``: reads the sensors and publishes them.
+        ``publish_sample(node, reading, stamp)``: publishes one sample's reading.
     """
 
     def __init__(self, name: str, rig_contract: contract.RigContract, rig_params_cls: type,
-                 make_rig: Callable[[Any, np.random.Generator], Rig],
+                 make_rig: Callable[[Any, np.random.Generator], Rig], reading_cls: type,
                  publish_sample: Callable[[PlantNode, Any, TimeMsg], None]) -> None:
         super().__init__(name, namespace=rig_contract.namespace,
                          automatically_declare_parameters_from_overrides=True)
@@ -87,8 +90,10 @@ class PlantNode(Node):
         self.contract = rig_contract
         p = self.params
         self.rig = make_rig(self.rig_params, np.random.default_rng(p.seed))
-        self.core = PlantCore(self.rig, len(rig_contract.command_names), 1.0 / p.sensor_rate,
-                              1.0 / p.plant_rate, p.command_timeout, p.stop_after)
+        self.core = core_for(self.rig, len(rig_contract.command_names), p.sensor_rate,
+                             p.plant_rate, p.command_timeout, p.stop_after,
+                             self.rig_params.faults, p.seed, reading_cls)
+        self._sent = True
         self._publish_sample = publish_sample
         self.lockstep = p.mode == "lockstep"
         self.done = False
@@ -130,7 +135,10 @@ class PlantNode(Node):
     def _on_sample(self, t: float) -> None:
         if self.lockstep:
             self.pub_clock.publish(Clock(clock=self._stamp(t)))
-        self._publish_sample(self, self.rig, self._stamp(t))
+        reading = self.core.sense(self.rig.read())
+        self._sent = reading is not None
+        if reading is not None:
+            self._publish_sample(self, reading, self._stamp(t))
 
     def _finish_if_done(self) -> None:
         if self.core.finished and not self.done:
@@ -197,13 +205,18 @@ class PlantNode(Node):
                 self.started = True
                 self.core.take_sample(self._on_sample)
                 self.waiting_since = now
+                if not self._sent:
+                    self._lockstep_advance()
             return
         if now - self.waiting_since > self.params.lockstep_timeout:
             self.core.counters.lockstep_timeouts += 1
             self._lockstep_advance()
 
     def _lockstep_advance(self) -> None:
+        # A sample dropped by an injected fault has no answer to wait for.
         self.core.step_sample(self._on_sample)
+        while not self._sent and not self.core.finished:
+            self.core.step_sample(self._on_sample)
         self.waiting_since = self.get_clock().now().nanoseconds * 1e-9
         self._finish_if_done()
 
@@ -215,6 +228,10 @@ class PlantNode(Node):
                "finished": str(core.finished).lower(),
                "watchdog_active": str(core.watchdog_active).lower()}
         out.update({k: str(v) for k, v in core.counters.as_dict().items()})
+        faults = core.faults
+        out["faults_active"] = ",".join(faults.active(self.rig.t)) if faults else ""
+        if faults is not None:
+            out.update({k: str(v) for k, v in faults.counts.items()})
         out.update({f"voltage_{n}": f"{x:.6f}"
                     for n, x in zip(self.contract.command_names, self.rig.voltage,
                                     strict=True)})

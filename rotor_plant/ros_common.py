@@ -4,11 +4,13 @@ construction, and the standard ``main()`` loop."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -37,7 +39,8 @@ def run_node(make: Callable[[], Node], args: Sequence[str] | None = None) -> int
 
     A :class:`ConfigError` at start-up is one clear line and exit code 2.
     """
-    rclpy.init(args=args)
+    if not init_or_report(args):
+        return 2
     node = None
     code = 0
     try:
@@ -59,9 +62,42 @@ def run_node(make: Callable[[], Node], args: Sequence[str] | None = None) -> int
     return code
 
 
+def init_or_report(args: Sequence[str] | None, **kwargs: Any) -> bool:
+    """``rclpy.init``; a command line rcl rejects (a missing or malformed
+    ``--params-file``) is one line on the log instead of a traceback."""
+    try:
+        rclpy.init(args=args, **kwargs)
+    except _rclpy.RCLError as err:
+        reason = str(err).split(", at ", 1)[0].removeprefix("failed to initialize rcl: ")
+        rclpy.logging.get_logger("rotor_rig").fatal(f"refusing to start: {reason}")
+        return False
+    return True
+
+
 def _executor() -> rclpy.executors.Executor:
     try:
         from rclpy.experimental import EventsExecutor
     except ImportError:  # older rclpy: fall back to the standard executor
         return rclpy.executors.SingleThreadedExecutor()
     return EventsExecutor()
+
+
+# A controller that has had no sample for this long reports it (wall seconds).
+STALE_AFTER = 0.5
+
+
+def data_status(last_sample: float | None, last_status: str, now: float) -> tuple[int, str]:
+    """Diagnostic level and message of a sample-driven controller.
+
+    ``last_sample``: ``time.monotonic()`` of the last sample (None: none yet).
+    Without samples the controller sends nothing, and the plant's watchdog
+    turns the motors off; this makes the silence visible.
+    """
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    if last_sample is None:
+        return DiagnosticStatus.WARN, "no_data: no sample received yet"
+    if now - last_sample > STALE_AFTER:
+        return DiagnosticStatus.WARN, f"no_data: no sample for {now - last_sample:.1f} s"
+    level = DiagnosticStatus.OK if last_status == "ok" else DiagnosticStatus.WARN
+    return level, last_status

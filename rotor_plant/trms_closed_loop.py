@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from rotor_control.tsmc_controller import TsmcController, TsmcParams
 from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import PlantCore, stamp_ns, stamp_seconds
+from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
 from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
@@ -60,18 +60,21 @@ def run_closed_loop(setup: TrmsRunSetup) -> NDArray[np.float64]:
     """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
     n = setup.node
     rig = TrmsRig(setup.rig, np.random.default_rng(n.seed))
-    core = PlantCore(rig, 2, 1.0 / n.sensor_rate, 1.0 / n.plant_rate, n.command_timeout,
-                     setup.scenario.duration)
+    core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,
+                    setup.scenario.duration, setup.rig.faults, n.seed, TrmsReading)
     ctrl = TsmcController(setup.tsmc)
     rows: list[tuple[float, ...]] = []
-    reading: list[tuple[float, TrmsReading]] = []
+    reading: list[tuple[float, TrmsReading | None]] = []
 
     def on_sample(t: float) -> None:
-        reading.append((stamp_seconds(stamp_ns(t)), rig.read()))
+        reading.append((stamp_seconds(stamp_ns(t)), core.sense(rig.read())))
 
     core.take_sample(on_sample)
     while not core.finished:
         t, r = reading.pop()
+        if r is None:                   # dropped by an injected fault: nobody answers
+            core.step_sample(on_sample)
+            continue
         out = ctrl.step(t, r.pitch, r.yaw, r.main_speed, r.tail_speed)
         rows.append((t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
                      float(out.xi[0]), float(out.xi[3]), float(out.saturated)))

@@ -17,11 +17,10 @@ from builtin_interfaces.msg import Time as TimeMsg
 from rotor_plant import contract
 from rotor_plant.plant_node import PlantNode
 from rotor_plant.ros_common import joint_state, run_node
-from rotor_plant.trms_rig import TrmsRig, TrmsRigParams
+from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
 
 
-def _publish(node: PlantNode, rig: TrmsRig, stamp: TimeMsg) -> None:
-    r = rig.read()
+def _publish(node: PlantNode, r: TrmsReading, stamp: TimeMsg) -> None:
     c = node.contract
     if node.pub_tacho is not None:
         node.pub_tacho.publish(joint_state(c.tacho_joints, stamp,
@@ -31,8 +30,8 @@ def _publish(node: PlantNode, rig: TrmsRig, stamp: TimeMsg) -> None:
 
 def make_node() -> PlantNode:
     """The TRMS plant node (parameters from the command line / params file)."""
-    return PlantNode("trms_node", contract.TRMS, TrmsRigParams,
-                     TrmsRig, _publish)
+    return PlantNode("trms_node", contract.TRMS, TrmsRigParams, TrmsRig, TrmsReading,
+                     _publish)
 
 
 def main(args: Sequence[str] | None = None) -> None:

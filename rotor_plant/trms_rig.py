@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from rotor_plant.dc_motor import MotorParams, motor_torque
 from rotor_plant.errors import ConfigError
+from rotor_plant.faults import FaultParams
 from rotor_plant.paramspec import spec
 from rotor_plant.trms_model import (
     TrmsModel,
@@ -104,11 +106,15 @@ class TrmsRigParams:
     tachometers: TachoParams = field(default_factory=TachoParams)
     disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
     initial: InitialParams = field(default_factory=InitialParams)
+    faults: FaultParams = field(default_factory=FaultParams)
 
 
 @dataclass(frozen=True)
 class TrmsReading:
     """One sensor sample as the rig reports it."""
+
+    ANGLES: ClassVar[tuple[str, ...]] = ("pitch", "yaw")
+    SPEEDS: ClassVar[tuple[str, ...]] = ("main_speed", "tail_speed")
 
     t: float
     pitch: float

@@ -1,0 +1,154 @@
+"""Fault injection: each fault's effect on the plant core, and the same faults over DDS."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from rotor_plant.errors import ConfigError
+from rotor_plant.faults import FaultInjector, FaultParams
+from rotor_plant.plant_core import core_for
+from rotor_plant.trms_rig import InitialParams, TrmsReading, TrmsRig, TrmsRigParams
+
+
+def _core(**faults):
+    params = TrmsRigParams(initial=InitialParams(at_rest=False, rotors_at_hover=True),
+                           faults=FaultParams(**faults))
+    rig = TrmsRig(params, np.random.default_rng(0))
+    return core_for(rig, 2, 500.0, 1000.0, 0.1, 0.0, params.faults, 0, TrmsReading), rig
+
+
+def _run(core, rig, seconds: float, command=(1.0, 0.5)):
+    """Lock-step with a fixed command; returns the (t, reading or None) of every sample."""
+    out = []
+
+    def on_sample(t: float) -> None:
+        out.append((t, core.sense(rig.read())))
+
+    core.take_sample(on_sample)
+    while core.next_sample <= seconds:
+        core.command(list(command))
+        core.step_sample(on_sample)
+    return out
+
+
+def _at(samples, t):
+    return next(r for s, r in samples if abs(s - t) < 1e-9)
+
+
+def test_encoder_glitch_offsets_one_joint_inside_its_window_only() -> None:
+    clean = _run(*_core(), 1.0)
+    glitched = _run(*_core(encoder_glitch=(0.2, 0.4, 1, 0.05)), 1.0)
+    assert _at(glitched, 0.3).yaw - _at(clean, 0.3).yaw == pytest.approx(0.05, abs=1e-12)
+    assert _at(glitched, 0.3).pitch == _at(clean, 0.3).pitch
+    assert _at(glitched, 0.5) == _at(clean, 0.5)          # the plant itself is unchanged
+
+
+def test_encoder_dropout_sends_no_samples_and_counts_them() -> None:
+    core, rig = _core(encoder_dropout=(0.1, 0.2))
+    samples = _run(core, rig, 0.5)
+    dropped = [t for t, r in samples if r is None]
+    assert dropped[0] == pytest.approx(0.1) and dropped[-1] == pytest.approx(0.198)
+    assert core.faults.counts["samples_dropped"] == len(dropped) == 50
+
+
+def test_stuck_tachometers_hold_the_value_of_the_window_start() -> None:
+    samples = _run(*_core(tacho_stuck=(0.2, 0.6)), 1.0, command=(2.5, 2.5))
+    inside = [r.main_speed for t, r in samples if 0.2 <= t < 0.6]
+    assert len(set(inside)) == 1
+    assert _at(samples, 0.7).main_speed != inside[0]      # released
+
+
+def test_tacho_noise_adds_the_configured_spread() -> None:
+    clean = _run(*_core(), 2.0)
+    noisy = _run(*_core(tacho_noise=(0.0, 5.0, 5.0)), 2.0)
+    extra = np.array([n.main_speed - c.main_speed for (_, n), (_, c) in zip(noisy, clean,
+                                                                          strict=True)])
+    assert np.std(extra) == pytest.approx(5.0, rel=0.1)
+
+
+def test_sensor_delay_reports_the_reading_of_delay_seconds_before() -> None:
+    clean = _run(*_core(), 1.0, command=(2.5, 0.0))
+    delayed = _run(*_core(sensor_delay=(0.5, 1.0, 0.1)), 1.0, command=(2.5, 0.0))
+    assert _at(delayed, 0.7).pitch == _at(clean, 0.6).pitch
+    assert _at(delayed, 0.7).t == _at(clean, 0.6).t        # the value is old ...
+    assert _at(delayed, 0.3) == _at(clean, 0.3)
+
+
+def test_command_delay_applies_each_command_late() -> None:
+    core, rig = _core(command_delay=(0.0, 10.0, 0.05))
+    core.command([1.0, 0.2])
+    assert rig.voltage == (0.0, 0.0)
+    core.advance_to(0.048, lambda t: None)
+    assert rig.voltage == (0.0, 0.0)
+    core.advance_to(0.052, lambda t: None)
+    assert rig.voltage == (1.0, 0.2)
+
+
+def test_lost_commands_trip_the_watchdog_like_silence() -> None:
+    core, rig = _core(command_loss=(0.0, 10.0, 1.0))
+    _run(core, rig, 0.5)
+    assert core.faults.counts["commands_lost"] == 250
+    assert core.watchdog_active and rig.voltage == (0.0, 0.0)
+
+
+def test_motor_degradation_scales_the_applied_voltage() -> None:
+    core, rig = _core(motor_gain=(0.0, 1.0, 0.5, 1.0))
+    core.command([2.0, 1.0])
+    assert rig.voltage == (1.0, 1.0)
+    core.advance_to(1.5, lambda t: None)
+    core.command([2.0, 1.0])
+    assert rig.voltage == (2.0, 1.0)
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("encoder_dropout", (1.0,), "groups of 2"),
+    ("command_loss", (0.0, 1.0, 1.5), "out of range"),
+    ("sensor_delay", (2.0, 1.0, 0.1), r"window \[2, 1\]"),
+    ("encoder_glitch", (0.0, 1.0, 0.5, 0.1), "out of range"),
+])
+def test_fault_windows_are_validated(field: str, value, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        FaultParams(**{field: value})
+
+
+def test_faults_off_leave_the_run_bit_identical() -> None:
+    inj = FaultInjector(FaultParams(), np.random.default_rng(0), ("pitch",), ())
+    assert not inj.enabled
+    a = _run(*_core(), 0.5)
+    b = _run(*_core(tacho_noise=(10.0, 11.0, 1.0)), 0.5)  # a window that never comes
+    assert a == b
+
+
+def test_faults_over_dds_equal_rotor_sim_and_are_marked_in_the_bag(ros_env, tmp_path) -> None:
+    """The faults scenario: lock-step over DDS, recorded; the same trajectory offline."""
+    args = ["trms", "--scenario", "faults", "--duration", "11", "--seed", "1"]
+    rig = subprocess.run([sys.executable, "-m", "rotor_plant.bringup", *args, "--mode",
+                          "lockstep", "--csv", str(tmp_path / "rig.csv"), "--bag",
+                          str(tmp_path / "faults.mcap")], env=ros_env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=180, check=False)
+    assert rig.returncode == 0, rig.stderr
+    sim = subprocess.run([sys.executable, "-m", "rotor_plant.sim", *args, "--csv",
+                          str(tmp_path / "sim.csv")], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120, check=False)
+    assert sim.returncode == 0, sim.stderr
+    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape == (5500 - 50, 10)          # 0.1 s of samples dropped
+    np.testing.assert_array_equal(a, b)
+    review = subprocess.run([sys.executable, "-m", "rotor_bag.review",
+                             str(tmp_path / "faults.mcap"), "--json"], env=ros_env,
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert review.returncode == 0, review.stderr
+    fig = json.loads(review.stdout)["rigs"]["trms"]
+    assert [w["fault"] for w in fig["faults"]] == ["tacho_stuck", "motor_gain", "command_loss",
+                                                   "encoder_dropout", "encoder_glitch"]
+    counters = fig["plant_counters"]
+    assert counters["samples_dropped"] == "50"
+    assert int(counters["commands_lost"]) > 100
+    assert counters["lockstep_timeouts"] == "0"          # dropped samples did not stall
