@@ -63,3 +63,10 @@
       elevation: 0.0
       pitch: 0.0
       travel: 0.0
+
+    # --- fault injection (docs/reliability.md): lists of windows of rig time, e.g.
+    # faults.encoder_dropout: [9.0, 9.1]; all empty (off) by default. Names:
+    # encoder_glitch [start, end, joint, offset], encoder_dropout [start, end],
+    # tacho_stuck [start, end], tacho_noise [start, end, std], sensor_delay and
+    # command_delay [start, end, delay], command_loss [start, end, probability],
+    # motor_gain [start, end, gain 1, gain 2].

@@ -96,3 +96,10 @@
       pitch: 0.0
       yaw: 0.0
       rotors_at_hover: false
+
+    # --- fault injection (docs/reliability.md): lists of windows of rig time, e.g.
+    # faults.encoder_dropout: [9.0, 9.1]; all empty (off) by default. Names:
+    # encoder_glitch [start, end, joint, offset], encoder_dropout [start, end],
+    # tacho_stuck [start, end], tacho_noise [start, end, std], sensor_delay and
+    # command_delay [start, end, delay], command_loss [start, end, probability],
+    # motor_gain [start, end, gain 1, gain 2].

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import Protocol, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -193,7 +193,7 @@ class PlantCore:
 
 def core_for(rig: Rig, n_inputs: int, sensor_rate: float, plant_rate: float,
              command_timeout: float, stop_after: float, faults: FaultParams, seed: int,
-             reading_cls: type) -> PlantCore:
+             reading_cls: Any) -> PlantCore:
     """The plant core of a node or an offline run, with its fault injector.
 
     The faults draw from their own generator, seeded from ``seed`` apart from

@@ -53,7 +53,8 @@ def test_encoder_dropout_sends_no_samples_and_counts_them() -> None:
     core, rig = _core(encoder_dropout=(0.1, 0.2))
     samples = _run(core, rig, 0.5)
     dropped = [t for t, r in samples if r is None]
-    assert dropped[0] == pytest.approx(0.1) and dropped[-1] == pytest.approx(0.198)
+    assert dropped[0] == pytest.approx(0.1)
+    assert dropped[-1] == pytest.approx(0.198)
     assert core.faults.counts["samples_dropped"] == len(dropped) == 50
 
 
@@ -94,7 +95,8 @@ def test_lost_commands_trip_the_watchdog_like_silence() -> None:
     core, rig = _core(command_loss=(0.0, 10.0, 1.0))
     _run(core, rig, 0.5)
     assert core.faults.counts["commands_lost"] == 250
-    assert core.watchdog_active and rig.voltage == (0.0, 0.0)
+    assert core.watchdog_active
+    assert rig.voltage == (0.0, 0.0)
 
 
 def test_motor_degradation_scales_the_applied_voltage() -> None:
@@ -152,3 +154,24 @@ def test_faults_over_dds_equal_rotor_sim_and_are_marked_in_the_bag(ros_env, tmp_
     assert counters["samples_dropped"] == "50"
     assert int(counters["commands_lost"]) > 100
     assert counters["lockstep_timeouts"] == "0"          # dropped samples did not stall
+
+
+def test_yaw_cable_torque_pulls_back_to_the_start_yaw() -> None:
+    from rotor_plant.trms_rig import DisturbanceParams
+
+    params = TrmsRigParams(disturbance=DisturbanceParams(cable_stiffness=0.02))
+    rig = TrmsRig(params, np.random.default_rng(0))
+    x = rig.x.copy()
+    x[1] += 0.5
+    assert rig.external_torques(0.0, x) == pytest.approx((0.0, -0.01))
+
+
+def test_helicopter_torque_pulse_adds_torque_over_inertia_in_its_window() -> None:
+    from rotor_plant.heli_rig import HeliDisturbance, HeliInitial, HeliRig, HeliRigParams
+
+    params = HeliRigParams(initial=HeliInitial(at_rest=False),
+                           disturbance=HeliDisturbance(travel=(1.0, 0.5, 0.082)))
+    rig = HeliRig(params, np.random.default_rng(0))
+    x = rig.x
+    assert rig.derivative(1.2, x)[5] - rig.derivative(0.5, x)[5] == pytest.approx(0.1)
+    assert rig.derivative(1.6, x) == rig.derivative(0.5, x)

@@ -169,7 +169,8 @@ def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     plant = procs.node("rotor_plant.trms_node", *plant_args, params_file=CONFIG / "trms.yaml")
     assert ros_node.spin_until(lambda: w.plant("watchdog_active") == "false", 30)
     assert ros_node.spin_until(lambda: w.diag[": controller"]["_message"] == "ok", 10)
-    assert ctrl.poll() is None and rec.poll() is None   # nothing crashed
+    assert ctrl.poll() is None
+    assert rec.poll() is None
     procs.stop(plant)
     ros_node.spin_until(lambda: False, 1.0)
     procs.stop(ctrl)
