@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rotor_control.tsmc_kernels import finite_time_k, signed_power_k, tsmc_torque_k
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
 
@@ -95,7 +96,7 @@ def design_tsmc(A: Array, B: Array) -> TsmcDesign:
 
 def signed_power(x: float, a: float) -> float:
     """``sign(x) |x|^a``."""
-    return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
+    return float(signed_power_k(x, a))
 
 
 def finite_time_input(x1: float, x2: float, x3: float, l2: float, l3: float) -> float:
@@ -106,8 +107,7 @@ def finite_time_input(x1: float, x2: float, x3: float, l2: float, l3: float) -> 
     ``(lam x1, lam^(7/9) x2, lam^(5/9) x3)`` is ``lam^(2/9)`` times that from
     ``(x1, x2, x3)``.
     """
-    inner = signed_power(x1**5 + signed_power(x2, 45.0 / 7.0), 1.0 / 9.0)
-    return -l3 * signed_power(l2 * inner + x3, 3.0 / 5.0)
+    return float(finite_time_k(x1, x2, x3, l2, l3))
 
 
 def finite_time_law(xi: Array, gains: TsmcGains) -> Array:
@@ -118,7 +118,7 @@ def finite_time_law(xi: Array, gains: TsmcGains) -> Array:
 
 def tsmc_input(design: TsmcDesign, gains: TsmcGains, z: Array) -> tuple[Array, Array]:
     """Torque deviation ``v`` [N m], shape (2,), and ``xi``, shape (6,), for deviation ``z``."""
-    xi = design.T @ z
-    v = np.asarray(np.linalg.solve(design.CA2B, finite_time_law(xi, gains) - design.CA3 @ z),
-                   dtype=np.float64)
-    return v, xi
+    xi = np.empty(6)
+    v = tsmc_torque_k(design.T, design.CA3, design.CA2B, gains.l21, gains.l22, gains.l31,
+                      gains.l32, np.asarray(z, dtype=np.float64), xi)
+    return np.array(v), xi

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from rotor_plant.jit import njit
 from rotor_plant.paramspec import spec
 
 
@@ -29,12 +30,24 @@ class MotorParams:
     voltage_limit: float = spec(2.5, "control voltage range +-limit [V]", positive=True)
 
 
+@njit
+def motor_torque_k(k_t: float, gain: float, k_e: float, resistance: float, u: float,
+                   omega: float) -> float:
+    """Torque [N m] of the motor model, flat arguments (the compiled kernels' form)."""
+    return k_t * (gain * u - k_e * omega) / resistance
+
+
 def motor_torque(m: MotorParams, u: float, omega: float) -> float:
     """Torque [N m] for control voltage ``u`` [V] at rotor speed ``omega`` [rad/s].
 
     ``u`` is taken as given; saturation is the caller's (the plant's) business.
     """
-    return m.k_t * (m.amplifier_gain * u - m.k_e * omega) / m.resistance
+    return motor_torque_k(m.k_t, m.amplifier_gain, m.k_e, m.resistance, u, omega)
+
+
+def pack_motor(m: MotorParams) -> tuple[float, float, float, float]:
+    """``(k_t, K_a, k_e, R)``: the motor as :func:`motor_torque_k` takes it."""
+    return (m.k_t, m.amplifier_gain, m.k_e, m.resistance)
 
 
 def voltage_for_torque(m: MotorParams, tau: float, omega: float) -> float:

@@ -106,6 +106,39 @@ def _run_heli(args: argparse.Namespace, scenario: Scenario) -> None:
         f"({s['wall_time']:.2f} s wall)", s))
 
 
+def _run_montecarlo(args: argparse.Namespace, scenario: Scenario) -> None:
+    import os
+
+    from rotor_plant import montecarlo as mc
+
+    dist = mc.load_distributions(args.distributions or default_config("trms_montecarlo.yaml"))
+    specs = mc.make_specs(
+        args.runs, args.seed,
+        load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
+        load_ros_params(args.controller_params or default_config("tsmc.yaml"), "tsmc_node"),
+        scenario, dist)
+    jobs = args.jobs or os.cpu_count() or 1
+    progress = mc.Progress(len(specs), f"rotor_sim: {args.runs} runs",
+                           True if args.progress else None)
+    t0 = time.perf_counter()
+    rows = (mc.run_dask(specs, args.dask or None, jobs, progress) if args.dask is not None
+            else mc.run_local(specs, jobs, progress))
+    wall = time.perf_counter() - t0
+    stats = mc.statistics(rows)
+    if args.csv:
+        mc.write_table(args.csv, rows)
+    if args.plot:
+        mc.plot(args.plot, rows)
+    engine = "dask" if args.dask is not None else f"{jobs} processes"
+    summary = {"scenario": scenario.name, "runs": args.runs, "seed": args.seed,
+               "distributions": {k: list(v) for k, v in dist.items()}, "engine": engine,
+               "wall_time": wall, "simulated_time": args.runs * scenario.duration,
+               "statistics": stats}
+    _emit(args, summary, None, (), lambda: mc.format_statistics(
+        f"rotor_sim trms --runs {args.runs}, scenario {scenario.name} ({scenario.duration:g} s"
+        f" each), {engine}, {wall:.1f} s wall", stats, args.runs))
+
+
 def _emit(args: argparse.Namespace, summary: dict[str, Any], run: np.ndarray | None,
           columns: Sequence[str], text: Any) -> None:
     if args.csv and run is not None:
@@ -135,8 +168,26 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
                     "the three schemes, print the comparison table")
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
-    ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file")
+    ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file (with "
+                    "--runs: the per-run table)")
+    mc = ap.add_argument_group("Monte Carlo (trms)")
+    mc.add_argument("--runs", type=int, help="run N times, parameters drawn per run, "
+                    "run i with seed SEED + i; prints statistics of the figures")
+    mc.add_argument("--distributions", help="parameter distributions (default "
+                    "config/trms_montecarlo.yaml)")
+    mc.add_argument("--jobs", type=int, default=0, help="processes (default: one per core)")
+    mc.add_argument("--dask", nargs="?", const="", metavar="ADDRESS", help="hand the runs "
+                    "to Dask's distributed scheduler (a local cluster, or the scheduler at "
+                    "ADDRESS, e.g. tcp://host:8786)")
+    mc.add_argument("--plot", help="with --runs: histograms of the figures to this PNG")
+    mc.add_argument("--progress", action="store_true", help="progress bar even when stderr "
+                    "is not a terminal")
     args = ap.parse_args(argv)
+    if args.runs is not None:
+        if args.rig != "trms" or args.compare:
+            ap.error("--runs is for trms (and not with --compare)")
+        if args.runs < 1:
+            ap.error(f"--runs {args.runs}: expected >= 1")
     if args.rig == "trms" and (args.compare or args.adaptation != "none"
                                or args.identifier_params):
         ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
@@ -144,6 +195,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         ap.error("--csv writes one run; it does not combine with --compare")
     try:
         scenario = scenario_for(args.rig, args.scenario, args.duration)
+        if args.runs is not None:
+            _run_montecarlo(args, scenario)
+            return
         (_run_heli if args.rig == "heli3dof" else _run_trms)(args, scenario)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rotor_sim: {err}\n")

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotor_control.tsmc_controller import TsmcController, TsmcParams
+from rotor_plant.errors import ConfigError
 from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build, split_params
 from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
@@ -56,8 +57,23 @@ def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scena
     return TrmsRunSetup(node, rig, tsmc, scenario, flat)
 
 
-def run_closed_loop(setup: TrmsRunSetup) -> NDArray[np.float64]:
-    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
+def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.float64]:
+    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`.
+
+    ``engine``: ``reference`` steps the plant core, the rig and the controller
+    objects (the nodes' code path); ``compiled`` runs the same kernels in one
+    compiled loop (:mod:`rotor_plant.trms_fast`, bit-identical, about 30x
+    faster); ``auto`` takes ``compiled`` when it covers the run (numba
+    installed, no faults injected).
+    """
+    if engine not in ("auto", "reference", "compiled"):
+        raise ConfigError(f"engine '{engine}': expected auto, reference or compiled")
+    if engine != "reference":
+        from rotor_plant import trms_fast
+        if trms_fast.supported(setup):
+            return trms_fast.run_closed_loop_fast(setup)
+        if engine == "compiled":
+            raise ConfigError("the compiled loop needs numba and a run without faults")
     n = setup.node
     rig = TrmsRig(setup.rig, np.random.default_rng(n.seed))
     core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 
 from rotor_plant.errors import ModelError
 from rotor_plant.paramspec import spec
+from rotor_plant.trms_kernels import accelerations_k, pack_model
 
 Vector = NDArray[np.float64]
 
@@ -117,9 +118,12 @@ class TrmsModel:
 
     params: TrmsModelParams
     c: TrmsConstants = dataclasses.field(init=False)
+    k: Vector = dataclasses.field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c", derive_constants(self.params))
+        # The coefficients as the compiled kernels take them (trms_kernels).
+        object.__setattr__(self, "k", pack_model(self.params, self.c))
 
 
 def accelerations(model: TrmsModel, x: Vector, tau_m: float, tau_r: float,
@@ -142,32 +146,9 @@ def accelerations(model: TrmsModel, x: Vector, tau_m: float, tau_r: float,
     tuple of float
         ``(alpha_v'', alpha_h'', omega_m', omega_r')`` [rad/s^2].
     """
-    p, c = model.params, model.c
     av, _, dav, dah, wm, wr = (float(v) for v in x)
-    s, co = math.sin(av), math.cos(av)
-    fm, fr = wm * abs(wm), wr * abs(wr)
-    phi1 = s * (c.a4 * dah * dah * co + c.a7 * wm * dah + c.b2) + c.b1 * co
-    phi2 = dav * s * (-2 * c.a4 * dah * co - c.a2 * dav - c.a7 * wm) - c.a3 * dav * dav * co
-    phi3 = -c.a7 * dah * dav * s
-    r1 = p.l_m * p.k_fv * fm - p.k_tr * fr - p.f_rv * dav + torque_pitch - phi1
-    r2 = (p.l_t * p.k_fh * fr - p.k_tm * fm) * co - p.f_rh * dah + torque_yaw - phi2
-    r3 = tau_m - p.k_tm * fm - p.B_mr * wm - phi3
-    r4 = tau_r - p.k_tr * fr - p.B_tr * wr
-    # D has the sparsity of the printed inertia matrix: rows 3 and 4 give the
-    # rotor accelerations in terms of the beam accelerations, which leaves a
-    # 2x2 system in (alpha_v'', alpha_h''). Solving it in closed form is ~20x
-    # faster than numpy.linalg.solve on the 4x4 and exact to rounding.
-    m12 = c.a2 * co - c.a3 * s
-    k11 = c.a1 - c.a6
-    k22 = c.a5 + (c.a4 - c.a7) * co * co
-    q1 = r1 - r4
-    q2 = r2 - co * r3
-    det = k11 * k22 - m12 * m12
-    ddav = (q1 * k22 - m12 * q2) / det
-    ddah = (k11 * q2 - m12 * q1) / det
-    dwm = r3 / c.a7 - co * ddah
-    dwr = r4 / c.a6 - ddav
-    return ddav, ddah, dwm, dwr
+    return accelerations_k(model.k, av, dav, dah, wm, wr, tau_m, tau_r, torque_pitch,
+                           torque_yaw)
 
 
 def dynamics(t: float, x: Vector, tau: Vector, model: TrmsModel,

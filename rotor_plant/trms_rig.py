@@ -14,15 +14,15 @@ from typing import ClassVar
 
 import numpy as np
 
-from rotor_plant.dc_motor import MotorParams, motor_torque
+from rotor_plant.dc_motor import MotorParams, pack_motor
 from rotor_plant.errors import ConfigError
 from rotor_plant.faults import FaultParams
 from rotor_plant.paramspec import spec
+from rotor_plant.trms_kernels import advance_k, derivative_k, pulse_torque
 from rotor_plant.trms_model import (
     TrmsModel,
     TrmsModelParams,
     Vector,
-    accelerations,
     hover_point,
     rest_pitch,
 )
@@ -123,15 +123,6 @@ class TrmsReading:
     tail_speed: float
 
 
-def _pulse_torque(pulses: tuple[float, ...], t: float) -> float:
-    total = 0.0
-    for k in range(0, len(pulses), 3):
-        start, dur, torque = pulses[k], pulses[k + 1], pulses[k + 2]
-        if start <= t < start + dur:
-            total += torque
-    return total
-
-
 class TrmsRig:
     """The rig's state and its evolution under control voltages.
 
@@ -155,6 +146,14 @@ class TrmsRig:
         self._q = (2 * math.pi / params.encoders.pitch_counts_per_rev,
                    2 * math.pi / params.encoders.yaw_counts_per_rev)
         self._yaw0 = float(self.x[1])
+        d, lim = params.disturbance, params.limits
+        # The arrays the compiled kernels take (trms_kernels), made once.
+        self.kernel_args = (self.model.k,
+                            np.array([*pack_motor(params.motor_main),
+                                      *pack_motor(params.motor_tail)]),
+                            np.array(d.pitch, dtype=float), np.array(d.yaw, dtype=float),
+                            d.cable_stiffness, self._yaw0)
+        self.limits = np.array([lim.pitch_min, lim.pitch_max, lim.yaw_min, lim.yaw_max])
 
     def initial_state(self) -> Vector:
         """Start-up state, shape (6,), from the ``initial`` parameters."""
@@ -176,17 +175,15 @@ class TrmsRig:
 
     def external_torques(self, t: float, x: Vector) -> tuple[float, float]:
         """Disturbance and cable torques on (pitch, yaw) [N m] at time ``t``."""
-        d = self.params.disturbance
-        yaw = _pulse_torque(d.yaw, t) - d.cable_stiffness * (float(x[1]) - self._yaw0)
-        return _pulse_torque(d.pitch, t), yaw
+        _, _, pp, py, cable, yaw0 = self.kernel_args
+        return pulse_torque(pp, t), pulse_torque(py, t) - cable * (float(x[1]) - yaw0)
 
     def derivative(self, t: float, x: Vector, voltage: tuple[float, float]) -> Vector:
         """Full vector field with voltage inputs (motor model inside), shape (6,)."""
-        tau_m = motor_torque(self.params.motor_main, voltage[0], float(x[4]))
-        tau_r = motor_torque(self.params.motor_tail, voltage[1], float(x[5]))
-        ext = self.external_torques(t, x)
-        acc = accelerations(self.model, x, tau_m, tau_r, ext[0], ext[1])
-        return np.array([x[2], x[3], *acc])
+        out = np.empty(6)
+        derivative_k(*self.kernel_args, t, np.asarray(x, dtype=float), voltage[0], voltage[1],
+                     out)
+        return out
 
     def set_voltage(self, main: float, tail: float) -> bool:
         """Hold new control voltages (zero-order hold); return True if clamped.
@@ -203,32 +200,8 @@ class TrmsRig:
         its rate into the stop is zeroed (restitution 0), as the rig's rubber
         stops do to first order.
         """
-        if dt <= 0:
-            return
-        n = max(1, math.ceil(dt / max_step - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            self._rk4(h)
-            self._apply_stops()
-
-    def _rk4(self, h: float) -> None:
-        t, x, v = self.t, self.x, self.voltage
-        k1 = self.derivative(t, x, v)
-        k2 = self.derivative(t + h / 2, x + h / 2 * k1, v)
-        k3 = self.derivative(t + h / 2, x + h / 2 * k2, v)
-        k4 = self.derivative(t + h, x + h * k3, v)
-        self.x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        self.t = t + h
-
-    def _apply_stops(self) -> None:
-        lim = self.params.limits
-        for i, lo, hi in ((0, lim.pitch_min, lim.pitch_max), (1, lim.yaw_min, lim.yaw_max)):
-            if self.x[i] < lo:
-                self.x[i] = lo
-                self.x[i + 2] = max(self.x[i + 2], 0.0)
-            elif self.x[i] > hi:
-                self.x[i] = hi
-                self.x[i + 2] = min(self.x[i + 2], 0.0)
+        self.t = advance_k(*self.kernel_args, self.limits, self.t, self.x, self.voltage[0],
+                           self.voltage[1], dt, max_step)
 
     def read(self) -> TrmsReading:
         """Sample the sensors now (draws tachometer noise from the generator)."""
