@@ -1,6 +1,7 @@
 # Two commands do everything on a fresh machine (Python 3.10+ with venv):
 #   make demo   closed loop over real DDS (plant + controller processes), with a summary
 #   make test   the test suite
+#   make bench  the performance benchmarks (a few minutes; figures in docs/performance.md)
 # Both create or reuse .venv/ and install what they need from the package registries.
 
 PYTHON ?= python3
@@ -13,7 +14,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_LOG_DIR ?= $(abspath log/ros)
 
-.PHONY: demo test lint venv clean
+.PHONY: demo test lint bench venv clean
 
 venv: $(STAMP)
 
@@ -34,6 +35,9 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest
+
+bench: $(STAMP)
+	cd benchmarks && ../$(PY) run_all.py
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

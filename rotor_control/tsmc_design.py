@@ -14,7 +14,6 @@ fractional power as a signed power ``sign(x)|x|^a``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

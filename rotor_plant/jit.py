@@ -10,23 +10,22 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+_numba: Any = None
 try:
     if os.environ.get("ROTOR_RIG_NO_JIT"):
         raise ImportError("disabled by ROTOR_RIG_NO_JIT")
     import numba as _numba
-
-    JIT = True
 except ImportError:
     _numba = None
-    JIT = False
+JIT = _numba is not None
 
 
 def njit(fn: F) -> F:
     """Compile ``fn`` (no Python objects, IEEE arithmetic: no fastmath) if numba is here."""
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, fastmath=False)(fn)  # type: ignore[no-any-return]
+    return cast(F, _numba.njit(cache=True, fastmath=False)(fn))
