@@ -10,10 +10,12 @@ them in a virtual environment).
 
 from __future__ import annotations
 
+import importlib
 import os
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
 PRIMITIVES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
                         "int16", "uint16", "int32", "uint32", "int64", "uint64", "string",
@@ -95,3 +97,12 @@ def full_definition(ros_type: str) -> str:
         parts.append(f"\n{SEPARATOR}\nMSG: {dep[0]}/{dep[1]}\n{text}")
         queue.extend(d for d in dependencies(text, dep[0]) if d not in seen)
     return "".join(parts)
+
+
+def message_class(ros_type: str) -> Any:
+    """The Python message class of ``pkg/msg/Type`` (DefinitionError if not installed)."""
+    pkg, _, name = ros_type.partition("/msg/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise DefinitionError(f"message type '{ros_type}' is not installed here") from err

@@ -10,7 +10,6 @@ by the ROS type support itself (``rclpy.serialization``), independently of the
 
 from __future__ import annotations
 
-import importlib
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +19,8 @@ import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
+
+from rotor_bag import msgdefs as definitions
 
 MAGIC = b"\x89MCAP0\r\n"
 # What the mcap library raises on damaged input (it has no common base class).
@@ -142,12 +143,11 @@ def _take(rec: Any, out: BagContents, channels: dict[int, Channel],
 
 
 def message_class(ros_type: str) -> Any:
-    """The Python message class of ``pkg/msg/Type``."""
-    pkg, _, name = ros_type.partition("/msg/")
+    """The Python message class of ``pkg/msg/Type`` (BagError if not installed)."""
     try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError) as err:
-        raise BagError(f"message type '{ros_type}' is not installed here") from err
+        return definitions.message_class(ros_type)
+    except definitions.DefinitionError as err:
+        raise BagError(str(err)) from err
 
 
 def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:

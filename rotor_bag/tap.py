@@ -17,6 +17,7 @@ from typing import Any
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rotor_bag.msgdefs import DefinitionError, message_class
 from rotor_bag.writer import QosDescription
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
@@ -117,8 +118,8 @@ class TopicTap:
             offers = [i.qos_profile for i in infos]
             type_hash = str(getattr(infos[0], "topic_type_hash", "") or "")
             try:
-                msg_class = _message_class(ros_type)
-            except ConfigError as err:
+                msg_class = message_class(ros_type)
+            except DefinitionError as err:
                 self.node.get_logger().warning(f"not taking '{topic}': {err}")
                 self.skipped.add(topic)
                 continue
@@ -137,13 +138,3 @@ class TopicTap:
                                           adapted_qos(offers, self.params.depth), raw=True)
             self.subscribed[topic] = ros_type
 
-
-def _message_class(ros_type: str) -> Any:
-    """The Python class of ``pkg/msg/Type`` (raises ConfigError if not importable)."""
-    import importlib
-
-    pkg, _, name = ros_type.partition("/msg/")
-    try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError) as err:
-        raise ConfigError(f"message type '{ros_type}' is not installed") from err

@@ -38,7 +38,7 @@ from rotor_plant.heli_report import format_heli_summary
 from rotor_plant.monitor import Monitor
 from rotor_plant.paramspec import load_ros_params
 from rotor_plant.plant_core import stamp_seconds
-from rotor_plant.sim import format_summary, scenario_for
+from rotor_plant.sim import add_run_arguments, format_summary, scenario_for
 
 
 def ros_value(value: Any) -> str:
@@ -294,21 +294,9 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Callable[[np.ndarray], 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rig``."""
     ap = argparse.ArgumentParser(prog="rig", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
-    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
-                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
-    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    add_run_arguments(ap)
     ap.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime",
                     help="plant time mode (default realtime)")
-    ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
-    ap.add_argument("--controller-params", help="controller parameters (default "
-                    "config/tsmc.yaml or config/mfc.yaml)")
-    ap.add_argument("--identifier-params", help="heli3dof: identifier parameters "
-                    "(default config/rls.yaml)")
-    ap.add_argument("--adaptation", choices=heli_closed_loop.ADAPTATIONS, default="none",
-                    help="heli3dof: identification scheme (starts rls_node) or none")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
     ap.add_argument("--bag", metavar="PATH", help="record every topic of the run to this "

@@ -50,6 +50,24 @@ def format_summary(title: str, s: dict) -> str:
     return "\n".join(lines)
 
 
+def add_run_arguments(ap: argparse.ArgumentParser) -> None:
+    """The arguments ``rotor_sim`` and ``rig`` share: what to run, with which files."""
+    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
+    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
+                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
+    ap.add_argument("--controller-params", help="controller parameters (default "
+                    "config/tsmc.yaml or config/mfc.yaml)")
+    ap.add_argument("--identifier-params", help="heli3dof: identifier parameters "
+                    "(default config/rls.yaml)")
+    ap.add_argument("--adaptation", choices=heli_closed_loop.ADAPTATIONS, default="none",
+                    help="heli3dof: identification scheme (rig: starts rls_node), or none "
+                    "(the controller keeps its nominal model)")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
 def scenario_for(rig: str, name: str | None, duration: float | None) -> Scenario:
     """The named scenario of a rig (its default when ``name`` is None)."""
     return pick(load_scenarios(default_config(SCENARIO_FILE[rig])),
@@ -152,22 +170,9 @@ def _emit(args: argparse.Namespace, summary: dict[str, Any], run: np.ndarray | N
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rotor_sim``."""
     ap = argparse.ArgumentParser(prog="rotor_sim", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
-    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
-                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
-    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
-    ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
-    ap.add_argument("--controller-params", help="controller parameters (default "
-                    "config/tsmc.yaml or config/mfc.yaml)")
-    ap.add_argument("--identifier-params", help="heli3dof: identifier parameters "
-                    "(default config/rls.yaml)")
-    ap.add_argument("--adaptation", choices=heli_closed_loop.ADAPTATIONS, default="none",
-                    help="heli3dof: identification scheme feeding the controller "
-                    "(default none: the nominal model)")
+    add_run_arguments(ap)
     ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
                     "the three schemes, print the comparison table")
-    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
     ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file (with "
                     "--runs: the per-run table)")
     mc = ap.add_argument_group("Monte Carlo (trms)")
