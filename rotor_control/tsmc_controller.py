@@ -114,6 +114,8 @@ class TsmcController:
         self.x_star = np.array([0.0, 0.0, 0.0, 0.0, lin.omega_m, lin.omega_r])
         self.tau_star = np.array([lin.tau_m, lin.tau_r])
         self.diff = FilteredDifferentiator(params.differentiator_alpha, 2)
+        # Compile the law's kernel here rather than at the first sample.
+        tsmc_input(self.design, params.gains, np.zeros(6))
         self.t_last: float | None = None
         self.t_good: float | None = None
         self.last = TsmcOutput((0.0, 0.0), (0.0, 0.0), np.zeros(6), False, "safe")

@@ -154,6 +154,9 @@ class TrmsRig:
                             np.array(d.pitch, dtype=float), np.array(d.yaw, dtype=float),
                             d.cable_stiffness, self._yaw0)
         self.limits = np.array([lim.pitch_min, lim.pitch_max, lim.yaw_min, lim.yaw_max])
+        # Compile (or load from numba's cache) the kernels now, not at the first
+        # sample of a real-time run, where it would stall the rig's clock.
+        advance_k(*self.kernel_args, self.limits, 0.0, self.x.copy(), 0.0, 0.0, 1e-3, 1e-3)
 
     def initial_state(self) -> Vector:
         """Start-up state, shape (6,), from the ``initial`` parameters."""
