@@ -5,10 +5,11 @@
 Plant (1 kHz integration, 500 Hz sensors) and TSMC controller run as separate
 processes in real time, holding hover; this process listens with the
 standard executor, which passes each message's DDS source timestamp. Lateness
-of a sample = its publish time minus its scheduled time (its stamp, t0 + k Ts);
-latency through the controller = publish time of the controller's
-``tsmc_state`` for a sample minus that of the sample (it is published right
-after ``motor_voltage``, so this bounds the sensor-to-command latency).
+of a sample = the publish time of the later of its two messages (encoders,
+tachometers) minus its scheduled time (its stamp, t0 + k Ts); latency through
+the controller = publish time of the controller's ``tsmc_state`` for the
+sample minus that (``tsmc_state`` is published right after ``motor_voltage``,
+so this bounds the sensor-to-command latency from above).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ def main() -> None:
     node = rclpy.create_node("rt_probe")
     qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     enc: dict[int, int] = {}
+    tach: dict[int, int] = {}
     state: dict[int, int] = {}
     diag: dict[str, str] = {}
 
@@ -60,7 +62,7 @@ def main() -> None:
     node.create_subscription(JointState, "/trms/encoders", keep(enc), qos)
     node.create_subscription(JointState, "/trms/tsmc_state", keep(state), qos)
     # The plant waits until awaited observers subscribe each of its sample topics.
-    node.create_subscription(JointState, "/trms/tachometers", lambda m, i: None, qos)
+    node.create_subscription(JointState, "/trms/tachometers", keep(tach), qos)
     node.create_subscription(DiagnosticArray, "/trms/diagnostics", on_diag, qos)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
@@ -90,8 +92,11 @@ def main() -> None:
         p.wait(30)
     stamps = np.array(sorted(s for s in enc if s > start_stamp))
     stamps = stamps[:-100]              # the last ones may still be on their way
-    late = np.array([enc[s] - s for s in stamps]) * 1e-9
-    lat = np.array([state[s] - enc[s] for s in stamps if s in state]) * 1e-9
+    # A sample is complete when both its messages are out; the controller can
+    # answer only then.
+    done = {s: max(enc[s], tach.get(s, enc[s])) for s in stamps}
+    late = np.array([done[s] - s for s in stamps]) * 1e-9
+    lat = np.array([state[s] - done[s] for s in stamps if s in state]) * 1e-9
     span = (stamps[-1] - stamps[0]) * 1e-9
     rows = [
         {"figure": "measured span of rig time (s)", "value": f"{span:.1f}"},

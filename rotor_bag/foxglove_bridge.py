@@ -76,8 +76,10 @@ class FoxgloveBridge(Node):
         self.forwarded += 1
 
     def destroy_node(self) -> None:
-        """Stop the server with the node."""
-        self.server.stop()
+        """Stop the server with the node (if it got as far as starting it)."""
+        server = getattr(self, "server", None)
+        if server is not None:
+            server.stop()
         super().destroy_node()
 
 

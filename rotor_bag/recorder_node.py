@@ -135,8 +135,9 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         """Finish the bag (summary, statistics, rosbag2 metadata)."""
-        if self.bag is not None:
-            bag, self.bag = self.bag, None
+        bag = getattr(self, "bag", None)    # None too when __init__ failed
+        if bag is not None:
+            self.bag = None
             bag.close()
             self.get_logger().info(f"closed {bag.path}: {self.received} messages")
 

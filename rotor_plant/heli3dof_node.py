@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
 
@@ -22,15 +23,15 @@ from rotor_plant.plant_node import PlantNode
 from rotor_plant.ros_common import joint_state, run_node
 
 
-def _publish(node: PlantNode, r: HeliReading, stamp: TimeMsg) -> None:
-    node.pub_encoders.publish(joint_state(node.contract.encoder_joints, stamp,
-                                          position=(r.elevation, r.pitch, r.travel)))
+def _messages(node: PlantNode, r: HeliReading, stamp: TimeMsg) -> list[tuple[Any, Any]]:
+    return [(node.pub_encoders, joint_state(node.contract.encoder_joints, stamp,
+                                            position=(r.elevation, r.pitch, r.travel)))]
 
 
 def make_node() -> PlantNode:
     """The helicopter plant node (parameters from the command line / params file)."""
     return PlantNode("heli3dof_node", contract.HELI3DOF, HeliRigParams, HeliRig, HeliReading,
-                     _publish)
+                     _messages)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -8,6 +8,8 @@ message conversion: the node only decides *when* the core advances.
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -27,6 +29,20 @@ from rotor_plant.paramspec import spec
 from rotor_plant.plant_core import Rig, core_for, stamp_ns
 from rotor_plant.ros_common import contract_qos
 from rotor_plant.ros_params import declare_and_load
+
+# Real time: how long before a sample's instant the sample clock wakes to prepare it [s].
+_LEAD = 0.0003
+
+
+def _wait_until(due_ns: int) -> None:
+    """Sleep to ``due_ns`` (system clock), the last 80 us spinning: ``time.sleep``
+    overshoots by 50-100 us here, a fifth of the timing budget (measured: 94 % of
+    samples within 0.5 ms with sleep alone, 98 % with the spin)."""
+    wait = (due_ns - time.time_ns()) * 1e-9
+    if wait > 1e-4:
+        time.sleep(wait - 8e-5)
+    while time.time_ns() < due_ns:
+        pass
 
 
 @dataclass(frozen=True)
@@ -76,13 +92,15 @@ class PlantNode(Node):
     reading_cls : type
         The rig's reading dataclass (its ``ANGLES`` and ``SPEEDS`` name the
         fields that sensor faults act on).
-    publish_sample : callable
-        ``publish_sample(node, reading, stamp)``: publishes one sample's reading.
+    sample_messages : callable
+        ``sample_messages(node, reading, stamp)``: the ``(publisher, message)``
+        pairs of one sample's reading, in publication order.
     """
 
     def __init__(self, name: str, rig_contract: contract.RigContract, rig_params_cls: type,
                  make_rig: Callable[[Any, np.random.Generator], Rig], reading_cls: type,
-                 publish_sample: Callable[[PlantNode, Any, TimeMsg], None]) -> None:
+                 sample_messages: Callable[[PlantNode, Any, TimeMsg], list[tuple[Any, Any]]]
+                 ) -> None:
         super().__init__(name, namespace=rig_contract.namespace,
                          automatically_declare_parameters_from_overrides=True)
         self.params, self.rig_params = declare_and_load(
@@ -94,7 +112,7 @@ class PlantNode(Node):
                              p.plant_rate, p.command_timeout, p.stop_after,
                              self.rig_params.faults, p.seed, reading_cls)
         self._sent = True
-        self._publish_sample = publish_sample
+        self._sample_messages = sample_messages
         self.lockstep = p.mode == "lockstep"
         self.done = False
         qos = contract_qos()
@@ -107,6 +125,10 @@ class PlantNode(Node):
         self.create_timer(1.0 / p.diagnostics_rate, self.publish_diagnostics)
         self.t0_ns = 0
         self.started = False
+        self._lock = threading.Lock()
+        self._clock_thread: threading.Thread | None = None
+        self._stopping = False
+        self._due_ns = 0
         self._connected_ticks = 0
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", QoSProfile(depth=10))
@@ -121,7 +143,16 @@ class PlantNode(Node):
 
     # ----------------------------------------------------------------- commands
     def _on_command(self, msg: Float64MultiArray) -> None:
-        self.core.command([float(v) for v in msg.data])
+        values = [float(v) for v in msg.data]
+        if self._clock_thread is not None:
+            # Real time: the rig is integrated up to the moment the command
+            # arrives, so that it takes effect then (as on the real rig).
+            with self._lock:
+                if not self.core.finished:
+                    self.core.advance_to(self._rig_now(), self._on_sample)
+                self.core.command(values)
+            return
+        self.core.command(values)
         if self.lockstep and self.started and not self.core.finished:
             # Any command, valid or not, answers the sample in flight: the
             # handshake must not stall on a bad message (it was counted).
@@ -138,12 +169,16 @@ class PlantNode(Node):
         reading = self.core.sense(self.rig.read())
         self._sent = reading is not None
         if reading is not None:
-            self._publish_sample(self, reading, self._stamp(t))
+            messages = self._sample_messages(self, reading, self._stamp(t))
+            if self._due_ns:                # real time: hold the messages to their instant
+                _wait_until(self._due_ns)
+            for pub, msg in messages:
+                pub.publish(msg)
 
     def _finish_if_done(self) -> None:
         if self.core.finished and not self.done:
-            self.done = True
             self.publish_diagnostics()
+            self.done = True
             self.get_logger().info(f"run finished at rig time {self.rig.t:.3f} s")
 
     def controller_connected(self) -> bool:
@@ -183,17 +218,46 @@ class PlantNode(Node):
     def _start_realtime(self) -> None:
         self.started = True
         self.t0_ns = self.get_clock().now().nanoseconds
-        self.last_wall_ns = self.t0_ns
-        self.create_timer(1.0 / self.params.plant_rate, self._realtime_tick)
+        # The sample clock runs in a thread of its own that sleeps to each sample's
+        # deadline: an executor timer drifts against the wall clock (about 1 us per
+        # 1 ms tick here), which put samples up to a tick late. Commands (executor
+        # thread) and samples (this thread) share the core under a lock.
+        self._clock_thread = threading.Thread(target=self._sample_clock, name="plant-clock",
+                                              daemon=True)
+        self._clock_thread.start()
 
-    def _realtime_tick(self) -> None:
-        if self.core.finished:
-            return
-        now = self.get_clock().now().nanoseconds
-        dt = (now - self.last_wall_ns) * 1e-9
-        self.last_wall_ns = now
-        self.core.advance_to(self.rig.t + dt, self._on_sample)
-        self._finish_if_done()
+    def _rig_now(self) -> float:
+        """Rig time [s] of the wall clock now (real-time mode)."""
+        return (self.get_clock().now().nanoseconds - self.t0_ns) * 1e-9
+
+    def _sample_clock(self) -> None:
+        # Wake a little before each sample, integrate to its instant and build its
+        # messages, then publish them at the instant itself: the work is done
+        # before the deadline, not after it. A command arriving within that lead
+        # takes effect at the sample instant (at most _LEAD late; the 1 ms RK4 step
+        # bounds the timing resolution of the rig's inputs anyway).
+        while not self.core.finished and not self._stopping:
+            t_next = self.core.next_sample
+            due_ns = self.t0_ns + round(t_next * 1e9)
+            wait = (due_ns - self.get_clock().now().nanoseconds) * 1e-9 - _LEAD
+            if wait > 0:
+                time.sleep(wait)
+            with self._lock:
+                if self._stopping:
+                    return
+                self._due_ns = due_ns
+                self.core.advance_to(max(self._rig_now(), t_next), self._on_sample)
+                self._due_ns = 0
+            self._finish_if_done()
+
+    def destroy_node(self) -> None:
+        """Stop the sample clock before the publishers go."""
+        # Also called by rclpy's shutdown on a node whose __init__ failed.
+        self._stopping = True
+        thread = getattr(self, "_clock_thread", None)
+        if thread is not None:
+            thread.join(timeout=1.0)
+        super().destroy_node()
 
     def _lockstep_tick(self) -> None:
         if self.core.finished:

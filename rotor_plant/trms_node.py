@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
 
@@ -20,18 +21,17 @@ from rotor_plant.ros_common import joint_state, run_node
 from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
 
 
-def _publish(node: PlantNode, r: TrmsReading, stamp: TimeMsg) -> None:
+def _messages(node: PlantNode, r: TrmsReading, stamp: TimeMsg) -> list[tuple[Any, Any]]:
     c = node.contract
-    if node.pub_tacho is not None:
-        node.pub_tacho.publish(joint_state(c.tacho_joints, stamp,
-                                           velocity=(r.main_speed, r.tail_speed)))
-    node.pub_encoders.publish(joint_state(c.encoder_joints, stamp, position=(r.pitch, r.yaw)))
+    return [(node.pub_encoders, joint_state(c.encoder_joints, stamp, position=(r.pitch, r.yaw))),
+            (node.pub_tacho, joint_state(c.tacho_joints, stamp,
+                                         velocity=(r.main_speed, r.tail_speed)))]
 
 
 def make_node() -> PlantNode:
     """The TRMS plant node (parameters from the command line / params file)."""
     return PlantNode("trms_node", contract.TRMS, TrmsRigParams, TrmsRig, TrmsReading,
-                     _publish)
+                     _messages)
 
 
 def main(args: Sequence[str] | None = None) -> None:

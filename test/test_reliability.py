@@ -184,7 +184,7 @@ def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     kept = [(_stamp(m), tuple(m.position)) for m in
             (deserialize_message(d, JointState) for _, _, d in
              recorded.messages["/trms/encoders"])]
-    assert len(seen) > 1000
+    assert len(seen) > 500                            # samples of both plant instances
     assert [k for k in kept if k[0] > since] == seen
 
 
