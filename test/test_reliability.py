@@ -240,3 +240,36 @@ def test_identifier_without_excitation_keeps_its_covariance_and_bounds() -> None
     for v, lo, hi in zip(est[:10], p.low_p, p.high_p, strict=True):
         assert lo <= v <= hi
     assert all(math.isfinite(v) for v in est)
+
+
+def test_a_chunk_declaring_a_huge_size_is_refused_before_allocation(tmp_path: Path) -> None:
+    import struct
+    import tracemalloc
+
+    from mcap.opcode import Opcode
+
+    raw = bytearray(_small_bag(tmp_path / "ok.mcap"))
+    at = raw.index(bytes([Opcode.CHUNK]), 8)           # the first chunk record
+    # Chunk: opcode, record length, start, end, uncompressed size, ...
+    raw[at + 25:at + 33] = struct.pack("<Q", 2**40)
+    path = tmp_path / "huge_chunk.mcap"
+    path.write_bytes(bytes(raw))
+    tracemalloc.start()
+    try:
+        bag = read_bag(path)
+    except BagError:
+        bag = None
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert peak < 64 * 2**20
+    assert bag is None or not bag.complete
+
+
+def test_bag_replay_refuses_a_bag_it_cannot_read(procs, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n\x01" + bytes(20))
+    proc = procs.node("rotor_bag.replay_node", "-p", f"bag:={bad}")
+    assert proc.wait(30) == 2
+    with open(proc.log_path, encoding="utf-8") as f:  # type: ignore[attr-defined]
+        lines = [ln for ln in f.read().splitlines() if ln.strip()]
+    assert len(lines) == 1 and "refusing to start" in lines[0] and "bad.mcap" in lines[0]
