@@ -272,4 +272,6 @@ def test_bag_replay_refuses_a_bag_it_cannot_read(procs, tmp_path: Path) -> None:
     assert proc.wait(30) == 2
     with open(proc.log_path, encoding="utf-8") as f:  # type: ignore[attr-defined]
         lines = [ln for ln in f.read().splitlines() if ln.strip()]
-    assert len(lines) == 1 and "refusing to start" in lines[0] and "bad.mcap" in lines[0]
+    assert len(lines) == 1
+    assert "refusing to start" in lines[0]
+    assert "bad.mcap" in lines[0]
