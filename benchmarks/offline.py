@@ -56,9 +56,13 @@ def main() -> None:
     rows.append({"figure": "TRMS + TSMC, reference path (the nodes' objects)",
                  "value": f"{60.0 / wall_ref:.0f}x", "rtf": 60.0 / wall_ref})
     h = heli(60.0, "integral_disturbance")
-    wall_h, _ = best_of(lambda: heli_run(h), 1)
-    rows.append({"figure": "helicopter + MFC + RLS (integral_disturbance), real-time factor",
+    heli_run(heli(1.0, "integral_disturbance"), "compiled")        # compile / load the cache
+    wall_h, _ = best_of(lambda: heli_run(h, "compiled"))
+    rows.append({"figure": "helicopter + MFC + RLS (integral_disturbance), compiled loop",
                  "value": f"{60.0 / wall_h:.0f}x", "goal": ">= 1000x", "rtf": 60.0 / wall_h})
+    wall_hr, _ = best_of(lambda: heli_run(h, "reference"), 1)
+    rows.append({"figure": "helicopter, reference path (the nodes' objects)",
+                 "value": f"{60.0 / wall_hr:.0f}x", "rtf": 60.0 / wall_hr})
     # Cost against simulated duration (linear: fixed per-sample work).
     durations = [15.0, 30.0, 60.0, 120.0]
     walls = [best_of(lambda d=d: run_closed_loop(trms_setup(d), "compiled"))[0]
@@ -70,10 +74,14 @@ def main() -> None:
                  "max_relative_residual": resid})
     rows.append({"figure": "  largest deviation from the straight line",
                  "value": f"{100 * resid:.1f} %"})
-    hw = [best_of(lambda d=d: heli_run(heli(d, "integral")), 1)[0] for d in (10.0, 20.0, 40.0)]
-    hs, hi = np.polyfit([10.0, 20.0, 40.0], hw, 1)
-    rows.append({"figure": "helicopter: wall vs simulated duration 10..40 s",
-                 "value": f"{hs * 1e3:.1f} ms/s", "walls": hw, "intercept": hi})
+    hd = [15.0, 30.0, 60.0, 120.0]
+    hw = [best_of(lambda d=d: heli_run(heli(d, "integral"), "compiled"))[0] for d in hd]
+    hs, hi = np.polyfit(hd, hw, 1)
+    hres = max(abs(w - (hs * d + hi)) / w for d, w in zip(hd, hw, strict=True))
+    rows.append({"figure": "helicopter compiled: wall vs simulated duration 15..120 s",
+                 "value": f"{hs * 1e3:.3f} ms/s", "walls": hw, "max_relative_residual": hres})
+    rows.append({"figure": "  largest deviation from the straight line",
+                 "value": f"{100 * hres:.1f} %"})
     emit("offline speed (rotor_sim cores, one process)", rows, args.json)
 
 

@@ -164,7 +164,8 @@ class MfcController:
                 self.ref.reset(eps, phi)
             self.u_m = self.ref.inputs(0.0)
         else:
-            self.ref.advance(t - (self.t_last or t), self.u_m)
+            # (t_last is set: this is not the first sample. A stamp of 0.0 is valid.)
+            self.ref.advance(t - float(self.t_last or 0.0), self.u_m)
             self.u_m = self.ref.inputs(t - self.t0)
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t

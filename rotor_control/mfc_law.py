@@ -33,6 +33,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+
+from rotor_plant.jit import njit
+
+Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -91,16 +96,41 @@ def mfc_law(p: tuple[float, ...], k: LawGains, xp: tuple[float, ...],
     u1_min : float
         Smallest collective input [V] divided by in the pitch channel (> 0).
     """
-    p1, p2, p3, p4, p5, p6, p7, p8, p9, p10, p11, p12, p13 = p
-    eps, deps, th, dth, phi, dphi = xp
-    # Reference derivatives: x_M4 = eps_M''' and eps_M'''' from the chain.
-    m4_e = sum(r * x for r, x in zip(rows[0], xm[:4], strict=True)) + um[0]
-    m4_p = sum(r * x for r, x in zip(rows[1], xm[4:], strict=True)) + um[1]
+    eps, deps, th, dth, phi, dphi = (float(v) for v in xp)
+    r = mfc_law_k(np.asarray(p, dtype=np.float64), k.s11, k.s12, k.s21, k.s22, k.s23, k.s24,
+                  eps, deps, th, dth, phi, dphi, np.asarray(xm, dtype=np.float64), um[0],
+                  um[1], np.array([*rows[0], *rows[1]], dtype=np.float64), cos_min, u1_min)
+    return LawOutput(r[0], r[1], (r[2], r[3], r[4], r[5], r[6], r[7]), bool(r[8]), bool(r[9]))
+
+
+@njit
+def mfc_law_k(p: Array, s11: float, s12: float, s21: float, s22: float, s23: float,
+              s24: float, eps: float, deps: float, th: float, dth: float, phi: float,
+              dphi: float, xm: Array, um0: float, um1: float, rows: Array, cos_min: float,
+              u1_min: float) -> tuple[float, float, float, float, float, float, float, float,
+                                      float, float]:
+    """The law's arithmetic, flat arguments (compiled by numba when present).
+
+    Returns u1, u2, the six errors of :class:`LawOutput` and the two guards
+    (0.0 or 1.0).
+    """
+    p1, p2, p3, p4, p5, p6, p7, p8, p9, p10 = (p[0], p[1], p[2], p[3], p[4], p[5], p[6],
+                                               p[7], p[8], p[9])
+    p11, p12, p13 = p[10], p[11], p[12]
+    # Reference derivatives: x_M4 is the third derivative of eps_M; the fourth
+    # comes from the chain.
+    m4_e = 0.0
+    m4_p = 0.0
+    for i in range(4):
+        m4_e += rows[i] * xm[i]
+        m4_p += rows[4 + i] * xm[4 + i]
+    m4_e += um0
+    m4_p += um1
     # Elevation: imposed error derivatives.
     e1, e1d = xm[0] - eps, xm[1] - deps
-    e1dd = -k.s12 * e1d - k.s11 * e1
-    e1d3 = -k.s12 * e1dd - k.s11 * e1d
-    e1d4 = -k.s12 * e1d3 - k.s11 * e1dd
+    e1dd = -s12 * e1d - s11 * e1
+    e1d3 = -s12 * e1dd - s11 * e1d
+    e1d4 = -s12 * e1d3 - s11 * e1dd
     eps2, eps3, eps4 = xm[2] - e1dd, xm[3] - e1d3, m4_e - e1d4
     c_e, s_e = math.cos(eps), math.sin(eps)
     w = eps2 - (p1 * c_e + p2 * s_e + p3 * deps + p11)
@@ -114,12 +144,12 @@ def mfc_law(p: tuple[float, ...], k: LawGains, xp: tuple[float, ...],
     t_t = math.sin(th) / c_t
     sec2 = 1.0 / (c_t * c_t)
     u1 = w / (p4 * c_t)
-    # Travel: derivatives of phi along the closed loop (no input up to phi''').
+    # Travel: derivatives of phi along the closed loop (no input up to the third).
     p14 = p10 / p4
     phi2 = p9 * dphi + p13 + p14 * t_t * w
     phi3 = p9 * phi2 + p14 * (sec2 * dth * w + t_t * w1)
     e2, e2d, e2dd, e2d3 = xm[4] - phi, xm[5] - dphi, xm[6] - phi2, xm[7] - phi3
-    v2 = -k.s24 * e2d3 - k.s23 * e2dd - k.s22 * e2d - k.s21 * e2
+    v2 = -s24 * e2d3 - s23 * e2dd - s22 * e2d - s21 * e2
     phi4 = m4_p - v2
     # Pitch channel: divide by the thrust term, guarded where u1 -> 0.
     thrust_guard = u1 < u1_min
@@ -128,7 +158,8 @@ def mfc_law(p: tuple[float, ...], k: LawGains, xp: tuple[float, ...],
         - t_t * w2
     th2 = rest / (sec2 * w_eff)
     u2 = (th2 - (p5 * c_t + p6 * math.sin(th) + p7 * dth + p12)) / p8
-    return LawOutput(u1, u2, (e1, e1d, e2, e2d, e2dd, e2d3), cos_guard, thrust_guard)
+    return (u1, u2, e1, e1d, e2, e2d, e2dd, e2d3, 1.0 if cos_guard else 0.0,
+            1.0 if thrust_guard else 0.0)
 
 
 def gains_from_poles(elevation: tuple[float, ...], travel: tuple[float, ...]) -> LawGains:

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from rotor_plant.errors import ConfigError
+from rotor_plant.jit import njit
 from rotor_plant.paramspec import spec
 
 Array = NDArray[np.float64]
@@ -80,6 +81,19 @@ def companion(row: tuple[float, ...]) -> Array:
     return k
 
 
+@njit
+def ref_advance_k(ad: Array, bd: Array, x: Array, u0: float, u1: float) -> None:
+    """``x <- Ad x + Bd u`` in place (sums in index order; compiled when numba is here)."""
+    out = np.empty(x.size)
+    for i in range(x.size):
+        acc = 0.0
+        for j in range(x.size):
+            acc += ad[i, j] * x[j]
+        out[i] = acc + (bd[i, 0] * u0 + bd[i, 1] * u1)
+    for i in range(x.size):
+        x[i] = out[i]
+
+
 class ReferenceModel:
     """The 8-state reference model, advanced exactly over each sample interval.
 
@@ -123,4 +137,4 @@ class ReferenceModel:
         """Advance ``dt`` seconds with ``u`` held."""
         if dt > 0:
             ad, bd = self._discrete(dt)
-            self.x = ad @ self.x + bd @ np.asarray(u, dtype=float)
+            ref_advance_k(ad, bd, self.x, float(u[0]), float(u[1]))

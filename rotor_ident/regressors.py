@@ -31,6 +31,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from rotor_ident.rls_kernels import STATE_SIZE, second_difference_k, windows_add_k
+
 Array = NDArray[np.float64]
 
 # Columns of the running double integrals, in this order.
@@ -55,10 +57,7 @@ class IntegralWindows:
         """Forget every sample (the windows fill again from the next one)."""
         self._ring = np.zeros((2 * self.n + 1, 3 + 3 + len(_D_NAMES)))
         self._count = 0
-        self._prev: tuple[Array, Array] | None = None
-        self._c = np.zeros(len(_D_NAMES))
-        self._d = np.zeros(len(_D_NAMES))
-        self._e = np.zeros(3)
+        self._state = np.zeros(STATE_SIZE)
 
     @property
     def full(self) -> bool:
@@ -72,27 +71,16 @@ class IntegralWindows:
         ``u_held = (u1, u2)`` is the input held over that interval (the
         command that answered the previous sample).
         """
-        eps, th, _ = angles
-        s = np.array([math.cos(eps), math.sin(eps), math.cos(th), math.sin(th), math.cos(th),
-                      math.sin(th), 1.0, 1.0])
-        a = np.asarray(angles, dtype=float)
-        if self._prev is not None:
-            s_prev, a_prev = self._prev
-            mult = np.array([1.0, 1.0, 1.0, 1.0, u_held[0], u_held[0], u_held[1], 1.0])
-            c_new = self._c + dt * mult * (s_prev + s) / 2
-            self._d = self._d + dt * (self._c + c_new) / 2
-            self._c = c_new
-            self._e = self._e + dt * (a_prev + a) / 2
-        self._prev = (s, a)
-        self._ring[self._count % len(self._ring)] = np.concatenate([a, self._e, self._d])
+        windows_add_k(self._ring, self._count, self._state, self._count > 0, dt,
+                      float(angles[0]), float(angles[1]), float(angles[2]),
+                      float(u_held[0]), float(u_held[1]))
         self._count += 1
 
     def second_difference(self) -> Array:
         """``R(k) - 2 R(k - N) + R(k - 2N)`` of every running column, shape (14,)."""
-        m = len(self._ring)
-        k = self._count - 1
-        return self._ring[k % m] - 2 * self._ring[(k - self.n) % m] + \
-            self._ring[(k - 2 * self.n) % m]
+        out = np.empty(self._ring.shape[1])
+        second_difference_k(self._ring, self._count, self.n, out)
+        return out
 
     def regressors(self, with_constant: bool) -> list[tuple[Array, float]]:
         """``(v_i, w_i)`` of the three axes (30)/(34) at the latest sample."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from rotor_ident.rls_kernels import rls_update_k
 from rotor_plant.errors import ConfigError
 
 Array = NDArray[np.float64]
@@ -72,14 +73,8 @@ class Rls:
         v = np.asarray(v, dtype=float)
         if not (np.all(np.isfinite(v)) and np.isfinite(w)):
             return float("nan")
-        err = float(w - v @ self.theta)
-        pv = self.P @ v
-        gain = pv / (lam + float(v @ pv))
-        self.theta = np.clip(self.theta + gain * err, self.low, self.high)
-        self.P = (self.P - np.outer(gain, pv)) / lam
-        self.P = (self.P + self.P.T) / 2           # keep it symmetric against round-off
-        tr = float(np.trace(self.P))
-        if tr > self.max_trace:
-            self.P *= self.max_trace / tr
+        # In place, symmetrised against round-off, trace capped (rls_kernels).
+        err = rls_update_k(self.theta, self.P, v, float(w), lam, self.low, self.high,
+                           self.max_trace)
         self.updates += 1
-        return err
+        return float(err)

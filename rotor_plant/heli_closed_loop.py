@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from rotor_control.mfc_controller import MfcController, MfcParams
 from rotor_ident.identifier import HeliIdentifier, IdentParams
+from rotor_plant.errors import ConfigError
 from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
 from rotor_plant.paramspec import build, split_params
 from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
@@ -64,8 +65,22 @@ def setup_run(plant_flat: Mapping[str, Any], mfc_flat: Mapping[str, Any],
     return HeliRunSetup(node, rig, mfc, ident, adaptation, scenario, flat)
 
 
-def run_closed_loop(setup: HeliRunSetup) -> NDArray[np.float64]:
-    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`."""
+def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.float64]:
+    """Run the scenario; return one row per sample with the columns :data:`COLUMNS`.
+
+    ``engine``: ``reference`` steps the plant core, rig, controller and
+    identifier objects (the nodes' code path); ``compiled`` runs the same
+    kernels in one compiled loop (:mod:`rotor_plant.heli_fast`, bit-identical);
+    ``auto`` takes ``compiled`` when it covers the run (numba, no faults).
+    """
+    if engine not in ("auto", "reference", "compiled"):
+        raise ConfigError(f"engine '{engine}': expected auto, reference or compiled")
+    if engine != "reference":
+        from rotor_plant import heli_fast
+        if heli_fast.supported(setup):
+            return heli_fast.run_closed_loop_fast(setup)
+        if engine == "compiled":
+            raise ConfigError("the compiled loop needs numba and a run without faults")
     n = setup.node
     rig = HeliRig(setup.rig, np.random.default_rng(n.seed))
     core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,

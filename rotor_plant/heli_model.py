@@ -11,7 +11,8 @@ and ``u2 = Vf - Vb`` (differential) [V]::
 ``p1..p10`` follow from the physical constants of Section 4.2
 (:func:`derive_p`); ``p11..p13`` are the constant unmodelled accelerations of
 Section 5.2 (a disturbance torque divided by the axis inertia), zero in the
-nominal model. Plain floats and ``math``: this runs inside the RK4 loop.
+nominal model. The arithmetic is :func:`rotor_plant.heli_kernels.accelerations_k`,
+which the rig's RK4 and the compiled loop call too.
 """
 
 from __future__ import annotations
@@ -19,7 +20,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from rotor_plant.errors import ModelError
+from rotor_plant.heli_kernels import accelerations_k
 from rotor_plant.paramspec import spec
 
 P_NAMES = tuple(f"p{i}" for i in range(1, 14))
@@ -90,12 +94,10 @@ def accelerations(p: tuple[float, ...], x: tuple[float, ...], u1: float, u2: flo
     u1, u2 : float
         ``Vf + Vb`` and ``Vf - Vb`` [V].
     """
-    eps, deps, th, dth, _, dphi = x
-    c_th, s_th = math.cos(th), math.sin(th)
-    return (p[0] * math.cos(eps) + p[1] * math.sin(eps) + p[2] * deps + p[3] * c_th * u1
-            + p[10],
-            p[4] * c_th + p[5] * s_th + p[6] * dth + p[7] * u2 + p[11],
-            p[8] * dphi + p[9] * s_th * u1 + p[12])
+    eps, deps, th, dth, _, dphi = (float(v) for v in x)
+    a = accelerations_k(np.asarray(p, dtype=np.float64), eps, deps, th, dth, dphi, u1, u2,
+                        0.0, 0.0, 0.0)
+    return float(a[0]), float(a[1]), float(a[2])
 
 
 def rest_elevation(p: tuple[float, ...]) -> float:

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from rotor_plant.errors import ConfigError
 from rotor_plant.faults import FaultParams
-from rotor_plant.heli_model import HeliConstants, accelerations, derive_p
+from rotor_plant.heli_kernels import advance_k, derivative_k
+from rotor_plant.heli_model import HeliConstants, derive_p
 from rotor_plant.paramspec import spec
 
 
@@ -59,11 +60,6 @@ class HeliDisturbance:
             if len(pulses) % 3 or any(d < 0 for d in pulses[1::3]):
                 raise ConfigError(f"parameter 'disturbance.{name}': expected triplets "
                                   "[start, duration >= 0, torque, ...]")
-
-
-def _pulses(pulses: tuple[float, ...], t: float) -> float:
-    return sum(pulses[k + 2] for k in range(0, len(pulses), 3)
-               if pulses[k] <= t < pulses[k] + pulses[k + 1])
 
 
 @dataclass(frozen=True)
@@ -164,8 +160,16 @@ class HeliRig:
         self.rng = rng
         self.p = true_p(params)
         self.t = 0.0
-        self.x = self.initial_state()
+        self.x = np.array(self.initial_state())
         self.voltage = (0.0, 0.0)
+        d, c, lim = params.disturbance, params.constants, params.limits
+        # The arrays the kernels take (heli_kernels), made once.
+        self.kernel_args = (np.array(self.p), np.array(d.elevation, dtype=float),
+                            np.array(d.pitch, dtype=float), np.array(d.travel, dtype=float),
+                            np.array([c.J_eps, c.J_theta, c.J_phi]),
+                            np.array([lim.elevation_min, lim.elevation_max, lim.pitch_min,
+                                      lim.pitch_max]))
+        advance_k(*self.kernel_args, 0.0, self.x.copy(), 0.0, 0.0, 1e-3, 1e-3)  # compile now
         e = params.encoders
         self._q = (2 * math.pi / e.elevation_counts_per_rev,
                    2 * math.pi / e.pitch_counts_per_rev, 2 * math.pi / e.travel_counts_per_rev)
@@ -187,17 +191,11 @@ class HeliRig:
         self.voltage = out
         return out != (front, back)
 
-    def derivative(self, t: float, x: tuple[float, ...]) -> tuple[float, ...]:
+    def derivative(self, t: float, x: Any) -> tuple[float, ...]:
         """Vector field of (1) at the held voltages and time ``t``, length 6."""
-        vf, vb = self.voltage
-        p = self.p
-        d = self.params.disturbance
-        if d.elevation or d.pitch or d.travel:
-            c = self.params.constants
-            p = (*p[:10], p[10] + _pulses(d.elevation, t) / c.J_eps,
-                 p[11] + _pulses(d.pitch, t) / c.J_theta, p[12] + _pulses(d.travel, t) / c.J_phi)
-        a = accelerations(p, x, vf + vb, vf - vb)
-        return (x[1], a[0], x[3], a[1], x[5], a[2])
+        out = np.empty(6)
+        derivative_k(*self.kernel_args[:5], t, np.asarray(x, dtype=float), *self.voltage, out)
+        return tuple(float(v) for v in out)
 
     def advance(self, dt: float, max_step: float) -> None:
         """Integrate ``dt`` seconds with RK4 steps of at most ``max_step``.
@@ -207,32 +205,9 @@ class HeliRig:
         stays on its stop because its acceleration into the stop is cut each
         step.
         """
-        if dt <= 0:
-            return
-        n = max(1, math.ceil(dt / max_step - 1e-9))
-        h = dt / n
-        for _ in range(n):
-            x, t = self.x, self.t
-            k1 = self.derivative(t, x)
-            k2 = self.derivative(t + h / 2, tuple(a + h / 2 * b for a, b in
-                                                  zip(x, k1, strict=True)))
-            k3 = self.derivative(t + h / 2, tuple(a + h / 2 * b for a, b in
-                                                  zip(x, k2, strict=True)))
-            k4 = self.derivative(t + h, tuple(a + h * b for a, b in zip(x, k3, strict=True)))
-            self.x = self._stops(tuple(a + h / 6 * (b + 2 * c + 2 * d + e) for a, b, c, d, e
-                                       in zip(x, k1, k2, k3, k4, strict=True)))
-            self.t += h
-
-    def _stops(self, x: tuple[float, ...]) -> tuple[float, ...]:
-        lim = self.params.limits
-        s = list(x)
-        for i, lo, hi in ((0, lim.elevation_min, lim.elevation_max),
-                          (2, lim.pitch_min, lim.pitch_max)):
-            if s[i] < lo:
-                s[i], s[i + 1] = lo, max(s[i + 1], 0.0)
-            elif s[i] > hi:
-                s[i], s[i + 1] = hi, min(s[i + 1], 0.0)
-        return tuple(s)
+        self.x = np.asarray(self.x, dtype=float)
+        self.t = advance_k(*self.kernel_args, self.t, self.x, self.voltage[0], self.voltage[1],
+                           dt, max_step)
 
     def read(self) -> HeliReading:
         """Encoder readings now: each angle rounded to its encoder's count."""

@@ -82,3 +82,22 @@ def test_process_pool_and_dask_give_the_results_of_the_serial_runner() -> None:
     stats = mc.statistics(serial)
     assert stats["peak_pitch"]["count"] == 6
     assert stats["peak_pitch"]["min"] <= stats["peak_pitch"]["p50"] <= stats["peak_pitch"]["max"]
+
+
+@pytest.mark.skipif(not JIT, reason="numba is not installed")
+@pytest.mark.parametrize("adaptation", ["none", "differential", "integral",
+                                        "integral_disturbance"])
+def test_compiled_helicopter_loop_is_bit_identical_to_the_reference_path(adaptation) -> None:
+    from rotor_plant.heli_closed_loop import run_closed_loop as heli_run
+    from rotor_plant.heli_closed_loop import setup_run as heli_setup
+
+    sc = pick(load_scenarios(CONFIG / "heli3dof_scenarios.yaml"), "paper_comparison", 6.0)
+    setup = heli_setup(load_ros_params(CONFIG / "heli3dof.yaml", "heli3dof_node"),
+                       load_ros_params(CONFIG / "mfc.yaml", "mfc_node"),
+                       load_ros_params(CONFIG / "rls.yaml", "rls_node"), sc, 0, adaptation)
+    ref = heli_run(setup, "reference")
+    fast = heli_run(setup, "compiled")
+    assert ref.shape == fast.shape == (3000, 27)
+    np.testing.assert_array_equal(fast, ref)
+    if adaptation != "none":                 # the estimates did change the law's model
+        assert len(np.unique(ref[:, 14])) > 10
