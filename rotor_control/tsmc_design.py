@@ -109,12 +109,6 @@ def finite_time_input(x1: float, x2: float, x3: float, l2: float, l3: float) -> 
     return float(finite_time_k(x1, x2, x3, l2, l3))
 
 
-def finite_time_law(xi: Array, gains: TsmcGains) -> Array:
-    """Law (8) on both channels: ``v_ft`` (shape (2,)) from ``xi`` (shape (6,))."""
-    return np.array([finite_time_input(xi[0], xi[1], xi[2], gains.l21, gains.l31),
-                     finite_time_input(xi[3], xi[4], xi[5], gains.l22, gains.l32)])
-
-
 def tsmc_input(design: TsmcDesign, gains: TsmcGains, z: Array) -> tuple[Array, Array]:
     """Torque deviation ``v`` [N m], shape (2,), and ``xi``, shape (6,), for deviation ``z``."""
     xi = np.empty(6)
