@@ -23,7 +23,7 @@ from rotor_ident.identifier import HeliIdentifier, IdentParams
 from rotor_plant.errors import ConfigError
 from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
+from rotor_plant.plant_core import core_for, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
 
@@ -88,32 +88,24 @@ def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.flo
     ctrl = MfcController(setup.mfc)
     ident = HeliIdentifier(setup.ident) if setup.adaptation != "none" else None
     rows: list[tuple[float, ...]] = []
-    reading: list[tuple[float, HeliReading | None]] = []
-    u_held = (0.0, 0.0)
-    errors = (0.0, 0.0)
+    held = {"u": (0.0, 0.0), "errors": (0.0, 0.0)}
 
-    def on_sample(t: float) -> None:
-        reading.append((stamp_seconds(stamp_ns(t)), core.sense(rig.read())))
-
-    core.take_sample(on_sample)
-    while not core.finished:
-        t, r = reading.pop()
-        if r is None:                   # dropped by an injected fault: nobody answers
-            core.step_sample(on_sample)
-            continue
+    def answer(t: float, r: HeliReading) -> tuple[float, float]:
         angles = (r.elevation, r.pitch, r.travel)
-        updated = ident is not None and ident.observe(t, angles, u_held, errors)
+        updated = ident is not None and ident.observe(t, angles, held["u"], held["errors"])
         out = ctrl.step(t, *angles)
         law = out.law
         if law is not None:
-            errors = (law.e[0], law.e[2])
-        rows.append((t, *angles, *out.reference, *out.voltage, *errors, float(out.saturated),
+            held["errors"] = (law.e[0], law.e[2])
+        rows.append((t, *angles, *out.reference, *out.voltage, *held["errors"],
+                     float(out.saturated),
                      float(law is not None and (law.cos_guard or law.thrust_guard)), *ctrl.p))
         if updated and ident is not None:
             ctrl.set_model(ident.estimates())
-        core.command(list(out.voltage))
-        u_held = (out.voltage[0] + out.voltage[1], out.voltage[0] - out.voltage[1])
-        core.step_sample(on_sample)
+        held["u"] = (out.voltage[0] + out.voltage[1], out.voltage[0] - out.voltage[1])
+        return out.voltage
+
+    run_lockstep(core, rig.read, answer)
     return np.array(rows)
 
 

@@ -204,3 +204,26 @@ def core_for(rig: Rig, n_inputs: int, sensor_rate: float, plant_rate: float,
                              reading_cls.SPEEDS)
     return PlantCore(rig, n_inputs, 1.0 / sensor_rate, 1.0 / plant_rate, command_timeout,
                      stop_after, injector)
+
+
+def run_lockstep(core: PlantCore, read: Callable[[], R],
+                 answer: Callable[[float, R], Sequence[float]]) -> None:
+    """Run ``core`` to its end in the lock-step order, in one process.
+
+    Sample k (read through the injected faults, stamped as a node stamps it)
+    goes to ``answer(t, reading)``, whose command answers it; the plant then
+    integrates to sample k+1. A dropped sample gets no answer. This is the
+    order of the lock-step handshake over DDS, which is why ``rotor_sim`` and
+    ``rig --mode lockstep`` give the same trajectories.
+    """
+    pending: list[tuple[float, R | None]] = []
+
+    def on_sample(t: float) -> None:
+        pending.append((stamp_seconds(stamp_ns(t)), core.sense(read())))
+
+    core.take_sample(on_sample)
+    while not core.finished:
+        t, r = pending.pop()
+        if r is not None:
+            core.command(list(answer(t, r)))
+        core.step_sample(on_sample)

@@ -19,7 +19,7 @@ from rotor_control.tsmc_controller import TsmcController, TsmcParams
 from rotor_plant.errors import ConfigError
 from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import core_for, stamp_ns, stamp_seconds
+from rotor_plant.plant_core import core_for, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.scenarios import Scenario
 from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
@@ -80,22 +80,14 @@ def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.flo
                     setup.scenario.duration, setup.rig.faults, n.seed, TrmsReading)
     ctrl = TsmcController(setup.tsmc)
     rows: list[tuple[float, ...]] = []
-    reading: list[tuple[float, TrmsReading | None]] = []
 
-    def on_sample(t: float) -> None:
-        reading.append((stamp_seconds(stamp_ns(t)), core.sense(rig.read())))
-
-    core.take_sample(on_sample)
-    while not core.finished:
-        t, r = reading.pop()
-        if r is None:                   # dropped by an injected fault: nobody answers
-            core.step_sample(on_sample)
-            continue
+    def answer(t: float, r: TrmsReading) -> tuple[float, float]:
         out = ctrl.step(t, r.pitch, r.yaw, r.main_speed, r.tail_speed)
         rows.append((t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
                      float(out.xi[0]), float(out.xi[3]), float(out.saturated)))
-        core.command(list(out.voltage))
-        core.step_sample(on_sample)
+        return out.voltage
+
+    run_lockstep(core, rig.read, answer)
     return np.array(rows)
 
 
