@@ -104,3 +104,24 @@ def ros_node(ros_env: dict[str, str]):
     executor.shutdown()
     node.destroy_node()
     rclpy.shutdown(context=ctx)
+
+
+def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: list[str],
+                               shape: tuple[int, int], rig_extra: tuple[str, ...] = ()
+                               ) -> None:
+    """``rig ARGS --mode lockstep`` over DDS and ``rotor_sim ARGS`` give the same rows."""
+    import numpy as np
+
+    rig = subprocess.run([sys.executable, "-m", "rotor_plant.bringup", *args, "--mode",
+                          "lockstep", "--csv", str(tmp_path / "rig.csv"), *rig_extra],
+                         env=ros_env, cwd=ROOT, capture_output=True, text=True, timeout=180,
+                         check=False)
+    assert rig.returncode == 0, rig.stderr
+    sim = subprocess.run([sys.executable, "-m", "rotor_plant.sim", *args, "--csv",
+                          str(tmp_path / "sim.csv")], env=ros_env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert sim.returncode == 0, sim.stderr
+    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape == shape
+    np.testing.assert_array_equal(a, b)

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import assert_lockstep_equals_sim
 
 from rotor_plant.errors import ConfigError
 from rotor_plant.faults import FaultInjector, FaultParams
@@ -130,19 +130,9 @@ def test_faults_off_leave_the_run_bit_identical() -> None:
 def test_faults_over_dds_equal_rotor_sim_and_are_marked_in_the_bag(ros_env, tmp_path) -> None:
     """The faults scenario: lock-step over DDS, recorded; the same trajectory offline."""
     args = ["trms", "--scenario", "faults", "--duration", "11", "--seed", "1"]
-    rig = subprocess.run([sys.executable, "-m", "rotor_plant.bringup", *args, "--mode",
-                          "lockstep", "--csv", str(tmp_path / "rig.csv"), "--bag",
-                          str(tmp_path / "faults.mcap")], env=ros_env, cwd=ROOT,
-                         capture_output=True, text=True, timeout=180, check=False)
-    assert rig.returncode == 0, rig.stderr
-    sim = subprocess.run([sys.executable, "-m", "rotor_plant.sim", *args, "--csv",
-                          str(tmp_path / "sim.csv")], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120, check=False)
-    assert sim.returncode == 0, sim.stderr
-    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
-    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape == (5500 - 50, 10)          # 0.1 s of samples dropped
-    np.testing.assert_array_equal(a, b)
+    # 0.1 s of samples dropped: 5500 - 50 rows.
+    assert_lockstep_equals_sim(ros_env, tmp_path, args, (5500 - 50, 10),
+                               ("--bag", str(tmp_path / "faults.mcap")))
     review = subprocess.run([sys.executable, "-m", "rotor_bag.review",
                              str(tmp_path / "faults.mcap"), "--json"], env=ros_env,
                             capture_output=True, text=True, timeout=120, check=False)

@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import CONFIG, ROOT
+from conftest import CONFIG, ROOT, assert_lockstep_equals_sim
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -53,15 +53,7 @@ def _run(args: list[str], env, cwd=ROOT, timeout=180) -> subprocess.CompletedPro
 
 def test_rig_lockstep_without_adaptation_equals_rotor_sim(ros_env, tmp_path) -> None:
     args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "6", "--seed", "2"]
-    rig = _run(["rotor_plant.bringup", *args, "--mode", "lockstep", "--csv",
-                str(tmp_path / "rig.csv")], ros_env)
-    assert rig.returncode == 0, rig.stderr
-    sim = _run(["rotor_plant.sim", *args, "--csv", str(tmp_path / "sim.csv")], ros_env)
-    assert sim.returncode == 0, sim.stderr
-    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
-    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape == (3000, 27)
-    np.testing.assert_array_equal(a, b)
+    assert_lockstep_equals_sim(ros_env, tmp_path, args, (3000, 27))
 
 
 def test_identifier_estimates_change_the_law_while_it_runs(ros_env) -> None:

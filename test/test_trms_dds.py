@@ -4,12 +4,10 @@ from __future__ import annotations
 
 import math
 import signal
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import CONFIG, ROOT
+from conftest import CONFIG, assert_lockstep_equals_sim
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -127,15 +125,4 @@ def test_offline_closed_loop_returns_to_hover(scenario: str) -> None:
 
 def test_rig_lockstep_over_dds_equals_rotor_sim(ros_env, tmp_path) -> None:
     args = ["trms", "--scenario", "pitch_disturbance", "--duration", "4", "--seed", "5"]
-    rig = subprocess.run([sys.executable, "-m", "rotor_plant.bringup", *args, "--mode",
-                          "lockstep", "--csv", str(tmp_path / "rig.csv")], env=ros_env,
-                         cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
-    assert rig.returncode == 0, rig.stderr
-    sim = subprocess.run([sys.executable, "-m", "rotor_plant.sim", *args, "--csv",
-                          str(tmp_path / "sim.csv")], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120, check=False)
-    assert sim.returncode == 0, sim.stderr
-    a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
-    b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape == (2000, 10)
-    np.testing.assert_array_equal(a, b)
+    assert_lockstep_equals_sim(ros_env, tmp_path, args, (2000, 10))
