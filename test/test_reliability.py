@@ -166,7 +166,12 @@ def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     plant.wait(10)
     assert ros_node.spin_until(lambda: w.diag.get(": controller", {}).get(
         "_message", "").startswith("no_data"), 10)
-    plant = procs.node("rotor_plant.trms_node", *plant_args, params_file=CONFIG / "trms.yaml")
+    # Restarted as a lab would with a recorder running: the plant starts its clock
+    # once the controller and the recorder have matched it (DDS discovery of a new
+    # process takes a moment; samples sent before would reach nobody).
+    plant = procs.node("rotor_plant.trms_node", *plant_args, "-p", "wait_for_controller:=true",
+                       "-p", "await_subscribers:=/mcap_recorder",
+                       params_file=CONFIG / "trms.yaml")
     assert ros_node.spin_until(lambda: w.plant("watchdog_active") == "false", 30)
     assert ros_node.spin_until(lambda: w.diag[": controller"]["_message"] == "ok", 10)
     assert ctrl.poll() is None
