@@ -76,8 +76,10 @@ class MfcNode(Node):
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
                        "guarded_samples": 0, "estimates_used": 0, "estimates_rejected": 0}
         qos = contract_qos()
-        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE, qos)
-        self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, qos)
+        pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
+        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
+                                             pub_qos)
+        self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
         if self.node_params.adaptation:

@@ -57,8 +57,10 @@ class TsmcNode(Node):
         self._enc: JointState | None = None
         self._tach: JointState | None = None
         qos = contract_qos()
-        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE, qos)
-        self.pub_state = self.create_publisher(JointState, TOPIC_STATE, qos)
+        pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
+        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
+                                             pub_qos)
+        self.pub_state = self.create_publisher(JointState, TOPIC_STATE, pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
         self.create_subscription(JointState, contract.TOPIC_TACHOMETERS, self._on_tacho, qos)

@@ -62,11 +62,12 @@ class RlsNode(Node):
         self.unpaired = 0
         self.bad_messages = 0
         qos = contract_qos()
+        pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
         # The identifier is not in the control loop: nothing makes the plant wait
         # for it, so its readers keep a deep history (2 s at 500 Hz) rather than
         # lose samples (a gap restarts the integral windows) when it lags.
         deep = contract_qos(depth=1000)
-        self.pub_est = self.create_publisher(JointState, contract.TOPIC_RLS_ESTIMATES, qos)
+        self.pub_est = self.create_publisher(JointState, contract.TOPIC_RLS_ESTIMATES, pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, deep)
         self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,

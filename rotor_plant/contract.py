@@ -18,6 +18,11 @@ TOPIC_DIAGNOSTICS = "diagnostics"
 # KEEP_LAST, VOLATILE: lock-step depends on no sample being dropped, and a
 # best-effort subscriber (a viewer) still matches a reliable publisher.
 QOS_DEPTH = 10
+# History of the nodes' publishers: a reliable writer keeps this many samples for
+# repair, so that a reader starved of CPU for a while (the recorder while a node
+# starts up on a loaded machine) is repaired instead of losing samples. 2 s at
+# 500 Hz. Readers keep QOS_DEPTH: a controller must not work through stale samples.
+PUBLISHER_DEPTH = 1000
 
 
 @dataclass(frozen=True)

@@ -116,8 +116,9 @@ class PlantNode(Node):
         self.lockstep = p.mode == "lockstep"
         self.done = False
         qos = contract_qos()
-        self.pub_encoders = self.create_publisher(JointState, contract.TOPIC_ENCODERS, qos)
-        self.pub_tacho = (self.create_publisher(JointState, contract.TOPIC_TACHOMETERS, qos)
+        pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
+        self.pub_encoders = self.create_publisher(JointState, contract.TOPIC_ENCODERS, pub_qos)
+        self.pub_tacho = (self.create_publisher(JointState, contract.TOPIC_TACHOMETERS, pub_qos)
                           if rig_contract.tacho_joints else None)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         self.sub_cmd = self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,

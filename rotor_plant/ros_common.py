@@ -20,7 +20,11 @@ from rotor_plant.errors import ConfigError
 
 
 def contract_qos(depth: int = contract.QOS_DEPTH) -> QoSProfile:
-    """QoS of every contract topic: reliable, keep-last ``depth``, volatile."""
+    """QoS of every contract topic: reliable, keep-last ``depth``, volatile.
+
+    Readers take the default depth; the nodes' publishers
+    ``contract.PUBLISHER_DEPTH`` (see there).
+    """
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
