@@ -15,6 +15,8 @@
     wait_for_controller: false  # real time: start the rig's clock when a controller connects
     await_subscribers: ""     # also wait for these nodes (comma-separated, e.g. /trms/rig_monitor)
     stop_after: 0.0           # end the run after this much rig time [s]; 0 = never
+    realtime_priority: 50     # real time: SCHED_FIFO priority of the process (0 = normal);
+                              # warns and runs normally where not permitted (docs/contract.md)
 
     # --- model: Table 1 of Ekbote et al. ---------------------------------------
     model:

@@ -29,6 +29,7 @@ from rotor_plant.paramspec import spec
 from rotor_plant.plant_core import stamp_seconds
 from rotor_plant.ros_common import contract_qos, data_status, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
+from rotor_plant.rt_sched import SchedParams, apply_realtime_priority
 
 _NAN = float("nan")
 
@@ -70,8 +71,8 @@ class MfcNode(Node):
         c = contract.HELI3DOF
         super().__init__("mfc_node", namespace=c.namespace,
                          automatically_declare_parameters_from_overrides=True)
-        self.node_params, self.params = declare_and_load(self, [(MfcNodeParams, ""),
-                                                                (MfcParams, "")])
+        self.node_params, self.params, sched = declare_and_load(
+            self, [(MfcNodeParams, ""), (MfcParams, ""), (SchedParams, "")])
         self.ctrl = MfcController(self.params)
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
                        "guarded_samples": 0, "estimates_used": 0, "estimates_rejected": 0}
@@ -89,6 +90,7 @@ class MfcNode(Node):
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
+        self.scheduling = apply_realtime_priority(sched.realtime_priority, self.get_logger())
         self.get_logger().info("model-following controller up (adaptation "
                                f"{'on' if self.node_params.adaptation else 'off'})")
 
@@ -137,6 +139,7 @@ class MfcNode(Node):
         level, message = data_status(self.last_sample, self.last_status, time.monotonic())
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
         values.append(KeyValue(key="status", value=self.last_status))
+        values.append(KeyValue(key="scheduling", value=self.scheduling))
         values += [KeyValue(key=f"p{i + 1}", value=repr(v)) for i, v in enumerate(self.ctrl.p)]
         msg = DiagnosticArray(status=[DiagnosticStatus(
             level=level, name=f"{self.get_name()}: controller", message=message,

@@ -25,6 +25,7 @@ from rotor_plant import contract
 from rotor_plant.plant_core import stamp_seconds
 from rotor_plant.ros_common import contract_qos, data_status, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
+from rotor_plant.rt_sched import SchedParams, apply_realtime_priority
 
 TOPIC_STATE = "tsmc_state"
 STATE_NAMES = ("s1", "s1_dot", "s1_ddot", "s2", "s2_dot", "s2_ddot", "tau_main", "tau_tail",
@@ -50,7 +51,7 @@ class TsmcNode(Node):
         c = contract.TRMS
         super().__init__("tsmc_node", namespace=c.namespace,
                          automatically_declare_parameters_from_overrides=True)
-        (self.params,) = declare_and_load(self, [(TsmcParams, "")])
+        self.params, sched = declare_and_load(self, [(TsmcParams, ""), (SchedParams, "")])
         self.ctrl = TsmcController(self.params)
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
                        "unpaired_samples": 0}
@@ -67,6 +68,7 @@ class TsmcNode(Node):
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
+        self.scheduling = apply_realtime_priority(sched.realtime_priority, self.get_logger())
         self.get_logger().info("TSMC controller up, waiting for samples")
 
     def _on_encoders(self, msg: JointState) -> None:
@@ -114,6 +116,7 @@ class TsmcNode(Node):
         level, message = data_status(self.last_sample, self.last_status, time.monotonic())
         values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
         values.append(KeyValue(key="status", value=self.last_status))
+        values.append(KeyValue(key="scheduling", value=self.scheduling))
         msg = DiagnosticArray(status=[DiagnosticStatus(
             level=level, name=f"{self.get_name()}: controller", message=message,
             hardware_id="tsmc", values=values)])

@@ -25,6 +25,7 @@ from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
 from rotor_plant.paramspec import build, split_params
 from rotor_plant.plant_core import core_for, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
+from rotor_plant.rt_sched import without_sched
 from rotor_plant.scenarios import Scenario
 
 ADAPTATIONS = ("none", "differential", "integral", "integral_disturbance")
@@ -55,13 +56,14 @@ def setup_run(plant_flat: Mapping[str, Any], mfc_flat: Mapping[str, Any],
 
     ``adaptation`` is ``none`` or one of the identifier's regressor forms.
     """
-    flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
+    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
+            "stop_after": scenario.duration}
     rig_flat, node_flat = split_params(HeliRigParams, flat)
     node = build(PlantNodeParams, node_flat)
     rig = build(HeliRigParams, rig_flat)
     form = adaptation if adaptation != "none" else rls_flat.get("form", "integral")
     ident = build(IdentParams, {**rls_flat, "form": form})
-    mfc = build(MfcParams, dict(mfc_flat))
+    mfc = build(MfcParams, without_sched(mfc_flat))
     return HeliRunSetup(node, rig, mfc, ident, adaptation, scenario, flat)
 
 

@@ -29,6 +29,7 @@ from rotor_plant.paramspec import spec
 from rotor_plant.plant_core import Rig, core_for, stamp_ns
 from rotor_plant.ros_common import contract_qos
 from rotor_plant.ros_params import declare_and_load
+from rotor_plant.rt_sched import SchedParams, apply_realtime_priority
 
 # Real time: how long before a sample's instant the sample clock wakes to prepare it [s].
 _LEAD = 0.0003
@@ -103,8 +104,9 @@ class PlantNode(Node):
                  ) -> None:
         super().__init__(name, namespace=rig_contract.namespace,
                          automatically_declare_parameters_from_overrides=True)
-        self.params, self.rig_params = declare_and_load(
-            self, [(PlantNodeParams, ""), (rig_params_cls, "")])
+        self.params, self.rig_params, self.sched = declare_and_load(
+            self, [(PlantNodeParams, ""), (rig_params_cls, ""), (SchedParams, "")])
+        self.scheduling = "normal"
         self.contract = rig_contract
         p = self.params
         self.rig = make_rig(self.rig_params, np.random.default_rng(p.seed))
@@ -217,6 +219,10 @@ class PlantNode(Node):
             self._start_realtime()
 
     def _start_realtime(self) -> None:
+        # Real time only: a lock-step plant at SCHED_FIFO would be a busy
+        # real-time process starving everything else on the machine.
+        self.scheduling = apply_realtime_priority(self.sched.realtime_priority,
+                                                  self.get_logger())
         self.started = True
         self.t0_ns = self.get_clock().now().nanoseconds
         # The sample clock runs in a thread of its own that sleeps to each sample's
@@ -289,7 +295,8 @@ class PlantNode(Node):
     def diagnostic_values(self) -> dict[str, str]:
         """Key-values of the plant's diagnostic status."""
         core = self.core
-        out = {"mode": self.params.mode, "rig_time": f"{self.rig.t:.6f}",
+        out = {"mode": self.params.mode, "scheduling": self.scheduling,
+               "rig_time": f"{self.rig.t:.6f}",
                "finished": str(core.finished).lower(),
                "watchdog_active": str(core.watchdog_active).lower()}
         out.update({k: str(v) for k, v in core.counters.as_dict().items()})

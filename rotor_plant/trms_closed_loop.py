@@ -21,6 +21,7 @@ from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build, split_params
 from rotor_plant.plant_core import core_for, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
+from rotor_plant.rt_sched import without_sched
 from rotor_plant.scenarios import Scenario
 from rotor_plant.trms_rig import TrmsReading, TrmsRig, TrmsRigParams
 
@@ -48,12 +49,14 @@ def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scena
     where its incremental encoders read zero (a lab does this calibration by
     switching the rig on in a known pose).
     """
-    flat = {**plant_flat, **scenario.plant, "seed": seed, "stop_after": scenario.duration}
+    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
+            "stop_after": scenario.duration}
     rig_flat, node_flat = split_params(TrmsRigParams, flat)
     node = build(PlantNodeParams, node_flat)
     rig = build(TrmsRigParams, rig_flat)
     zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero
-    tsmc = build(TsmcParams, {**tsmc_flat, "pitch_offset": zero[0], "yaw_offset": zero[1]})
+    tsmc = build(TsmcParams, {**without_sched(tsmc_flat), "pitch_offset": zero[0],
+                              "yaw_offset": zero[1]})
     return TrmsRunSetup(node, rig, tsmc, scenario, flat)
 
 

@@ -76,7 +76,7 @@ def test_built_executables_run(colcon_install: Path, ros_env: dict[str, str]) ->
 def test_controllers_and_identifier_never_import_a_plant_model() -> None:
     allowed = {"rotor_plant.paramspec", "rotor_plant.errors", "rotor_plant.contract",
                "rotor_plant.ros_common", "rotor_plant.ros_params", "rotor_plant.plant_core",
-               "rotor_plant.jit"}
+               "rotor_plant.jit", "rotor_plant.rt_sched"}
     paths = [*(ROOT / "rotor_control").glob("*.py"), *(ROOT / "rotor_ident").glob("*.py")]
     assert len(paths) > 8
     for path in paths:
