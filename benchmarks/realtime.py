@@ -1,15 +1,17 @@
 """Real-time fidelity: the plant's sample timing and the controller's latency over DDS.
 
-    python benchmarks/realtime.py [--duration 60] [--json]
+    python benchmarks/realtime.py [--duration 60] [--realtime-priority 50] [--json]
 
 Plant (1 kHz integration, 500 Hz sensors) and TSMC controller run as separate
-processes in real time, holding hover; this process listens with the
-standard executor, which passes each message's DDS source timestamp. Lateness
-of a sample = the publish time of the later of its two messages (encoders,
-tachometers) minus its scheduled time (its stamp, t0 + k Ts); latency through
-the controller = publish time of the controller's ``tsmc_state`` for the
-sample minus that (``tsmc_state`` is published right after ``motor_voltage``,
-so this bounds the sensor-to-command latency from above).
+processes in real time, holding hover, at the nodes' default
+``realtime_priority`` (SCHED_FIFO 50 where permitted; 0 for normal
+scheduling); this process listens with the standard executor, which passes
+each message's DDS source timestamp. Lateness of a sample = the publish time
+of the later of its two messages (encoders, tachometers) minus its scheduled
+time (its stamp, t0 + k Ts); latency through the controller = publish time of
+the controller's ``tsmc_state`` for the sample minus that (``tsmc_state`` is
+published right after ``motor_voltage``, so this bounds the sensor-to-command
+latency from above).
 """
 
 from __future__ import annotations
@@ -34,8 +36,11 @@ from rotor_plant.bringup import node_command
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=60.0)
+    ap.add_argument("--realtime-priority", type=int, default=50,
+                    help="SCHED_FIFO priority of plant and controller (0: normal scheduling)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    prio = {"realtime_priority": args.realtime_priority}
     domain = 200 + os.getpid() % 30
     env = _env(domain)
     cfg = ROOT / "config"
@@ -67,13 +72,13 @@ def main() -> None:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     ctrl = subprocess.Popen(node_command("rotor_control.tsmc_node", cfg / "tsmc.yaml",
-                                         {"pitch_offset": 0.0}), env=env,
+                                         {"pitch_offset": 0.0, **prio}), env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     plant = subprocess.Popen(node_command(
         "rotor_plant.trms_node", cfg / "trms.yaml",
         {"stop_after": args.duration + 10.0, "initial.at_rest": False,
          "initial.rotors_at_hover": True, "wait_for_controller": True,
-         "await_subscribers": "/rt_probe"}), env=env, stdout=subprocess.DEVNULL,
+         "await_subscribers": "/rt_probe", **prio}), env=env, stdout=subprocess.DEVNULL,
         stderr=subprocess.STDOUT)
     # Skip the first 2 s (start-up), then measure for the duration.
     while len(enc) < 1000 and plant.poll() is None:
@@ -99,6 +104,8 @@ def main() -> None:
     lat = np.array([state[s] - done[s] for s in stamps if s in state]) * 1e-9
     span = (stamps[-1] - stamps[0]) * 1e-9
     rows = [
+        {"figure": "scheduling of plant and controller (diagnostics)",
+         "value": diag.get("scheduling", "?")},
         {"figure": "measured span of rig time (s)", "value": f"{span:.1f}"},
         {"figure": "sensor samples received / expected at 500 Hz",
          "value": f"{len(stamps)} / {round(span * 500) + 1}"},

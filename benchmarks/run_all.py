@@ -25,7 +25,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    plan = [("offline.py", []),
+    plan = [("floor.py", ["--rounds", "2000", "--sleep-seconds", "10"] if args.quick else []),
+            ("offline.py", []),
             ("montecarlo.py", ["--runs", "200"] if args.quick else []),
             ("lockstep.py", ["--duration", "10" if args.quick else "30"]),
             ("realtime.py", ["--duration", "20" if args.quick else "60"])]
