@@ -18,7 +18,6 @@ import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -134,7 +133,9 @@ class PlantNode(Node):
         self._due_ns = 0
         self._connected_ticks = 0
         if self.lockstep:
-            self.pub_clock = self.create_publisher(Clock, "/clock", QoSProfile(depth=10))
+            # Same QoS as the samples (docs/contract.md): a recorder starved for a
+            # moment gets the missed ticks resent instead of losing them.
+            self.pub_clock = self.create_publisher(Clock, "/clock", pub_qos)
             self.waiting_since = 0.0
             self.create_timer(0.01, self._lockstep_tick)
         elif p.wait_for_controller:

@@ -94,13 +94,20 @@ def apply_realtime_priority(priority: int, logger: logging.Logger | None = None)
         threads = [int(tid) for tid in os.listdir("/proc/self/task")]
     except OSError:
         threads = [0]
+    moved: list[int] = []
     try:
         for tid in threads:
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+                moved.append(tid)
             except ProcessLookupError:
                 continue        # a thread that ended meanwhile
     except PermissionError:
+        for tid in moved:       # all or nothing: the report must be true of every thread
+            try:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                continue
         log.warning(f"realtime_priority {priority}: SCHED_FIFO is not permitted for this "
                     "user, running at normal priority (timing will be looser under load). "
                     f"Allow it with an rtprio limit (ulimit -r {priority}, or "
