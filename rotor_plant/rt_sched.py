@@ -25,8 +25,9 @@ import gc
 import logging
 import os
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol
 
+from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
 
 _LOG = logging.getLogger(__name__)
@@ -48,6 +49,10 @@ class SchedParams:
         low=0, high=MAX_PRIORITY)
 
 
+class _Warns(Protocol):
+    def warning(self, message: str, /) -> Any: ...
+
+
 def without_sched(flat: Mapping[str, Any]) -> dict[str, Any]:
     """A node's flat parameters less the scheduling ones (:class:`SchedParams`).
 
@@ -58,16 +63,16 @@ def without_sched(flat: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in flat.items() if k not in names}
 
 
-def apply_realtime_priority(priority: int, logger: logging.Logger | None = None) -> str:
+def apply_realtime_priority(priority: int, logger: _Warns | None = None) -> str:
     """Put every thread of this process under ``SCHED_FIFO`` at ``priority``.
 
     Parameters
     ----------
     priority : int
         1..98; 0 does nothing.
-    logger : logging.Logger-like, optional
-        Where the one warning goes when the policy is not permitted (an rclpy
-        node logger works: it has ``warning``).
+    logger : object with ``warning(str)``, optional
+        Where the one warning goes when the policy is not permitted: a node's
+        logger, or this module's :mod:`logging` logger by default.
 
     Returns
     -------
@@ -77,14 +82,14 @@ def apply_realtime_priority(priority: int, logger: logging.Logger | None = None)
 
     Raises
     ------
-    ValueError
-        ``priority`` outside 0..98.
+    ConfigError
+        ``priority`` outside 0..98 (a ``ValueError``).
     """
     if not 0 <= priority <= MAX_PRIORITY:
-        raise ValueError(f"realtime_priority {priority} is outside 0..{MAX_PRIORITY}")
+        raise ConfigError(f"realtime_priority {priority} is outside 0..{MAX_PRIORITY}")
     if priority == 0:
         return "normal"
-    log = logger if logger is not None else _LOG
+    log: _Warns = logger if logger is not None else _LOG
     if not hasattr(os, "sched_setscheduler"):
         log.warning(f"realtime_priority {priority}: this system has no SCHED_FIFO; "
                     "running at normal priority")

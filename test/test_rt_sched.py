@@ -13,6 +13,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from rotor_plant.errors import ConfigError
 from rotor_plant.rt_sched import apply_realtime_priority
 
 CONFIG = Path(__file__).resolve().parent.parent / "config"
@@ -43,7 +44,7 @@ def _run(code: str) -> list[str]:
 def test_priority_zero_changes_nothing_and_bad_priority_is_refused() -> None:
     assert apply_realtime_priority(0) == "normal"
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
-    with pytest.raises(ValueError, match=r"realtime_priority 99 is outside 0\.\.98"):
+    with pytest.raises(ConfigError, match=r"realtime_priority 99 is outside 0\.\.98"):
         apply_realtime_priority(99)
 
 
