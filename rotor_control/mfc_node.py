@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -27,7 +27,7 @@ from rotor_plant import contract
 from rotor_plant.errors import ConfigError
 from rotor_plant.paramspec import spec
 from rotor_plant.plant_core import stamp_seconds
-from rotor_plant.ros_common import contract_qos, data_status, joint_state, run_node
+from rotor_plant.ros_common import contract_qos, controller_diagnostics, joint_state, run_node
 from rotor_plant.ros_params import declare_and_load
 from rotor_plant.rt_sched import SchedParams, apply_realtime_priority
 
@@ -136,16 +136,11 @@ class MfcNode(Node):
                                            position=state_values(out, self.ctrl.model_updates)))
 
     def _publish_diagnostics(self) -> None:
-        level, message = data_status(self.last_sample, self.last_status, time.monotonic())
-        values = [KeyValue(key=k, value=str(v)) for k, v in self.counts.items()]
-        values.append(KeyValue(key="status", value=self.last_status))
-        values.append(KeyValue(key="scheduling", value=self.scheduling))
-        values += [KeyValue(key=f"p{i + 1}", value=repr(v)) for i, v in enumerate(self.ctrl.p)]
-        msg = DiagnosticArray(status=[DiagnosticStatus(
-            level=level, name=f"{self.get_name()}: controller", message=message,
-            hardware_id="mfc", values=values)])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.pub_diag.publish(msg)
+        values = {k: str(v) for k, v in self.counts.items()}
+        values.update(status=self.last_status, scheduling=self.scheduling)
+        values.update({f"p{i + 1}": repr(v) for i, v in enumerate(self.ctrl.p)})
+        self.pub_diag.publish(controller_diagnostics(self, "mfc", self.last_sample,
+                                                     self.last_status, values))
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -3,12 +3,14 @@ construction, and the standard ``main()`` loop."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -97,11 +99,22 @@ def data_status(last_sample: float | None, last_status: str, now: float) -> tupl
     Without samples the controller sends nothing, and the plant's watchdog
     turns the motors off; this makes the silence visible.
     """
-    from diagnostic_msgs.msg import DiagnosticStatus
-
     if last_sample is None:
         return DiagnosticStatus.WARN, "no_data: no sample received yet"
     if now - last_sample > STALE_AFTER:
         return DiagnosticStatus.WARN, f"no_data: no sample for {now - last_sample:.1f} s"
     level = DiagnosticStatus.OK if last_status == "ok" else DiagnosticStatus.WARN
     return level, last_status
+
+
+def controller_diagnostics(node: Node, hardware_id: str, last_sample: float | None,
+                           last_status: str, values: dict[str, str]) -> DiagnosticArray:
+    """The ``DiagnosticArray`` a controller node publishes: one status named
+    ``"<node>: controller"``, its level and message from :func:`data_status`,
+    ``values`` as key-values, stamped with the node's clock now."""
+    level, message = data_status(last_sample, last_status, time.monotonic())
+    msg = DiagnosticArray(status=[DiagnosticStatus(
+        level=level, name=f"{node.get_name()}: controller", message=message,
+        hardware_id=hardware_id, values=[KeyValue(key=k, value=v) for k, v in values.items()])])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
