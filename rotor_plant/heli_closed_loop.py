@@ -20,10 +20,9 @@ from numpy.typing import NDArray
 
 from rotor_control.mfc_controller import MfcController, MfcParams
 from rotor_ident.identifier import HeliIdentifier, IdentParams
-from rotor_plant.errors import ConfigError
 from rotor_plant.heli_rig import HeliReading, HeliRig, HeliRigParams, true_p
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import core_for, run_lockstep
+from rotor_plant.plant_core import core_for, run_compiled, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.rt_sched import without_sched
 from rotor_plant.scenarios import Scenario
@@ -75,14 +74,9 @@ def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.flo
     kernels in one compiled loop (:mod:`rotor_plant.heli_fast`, bit-identical);
     ``auto`` takes ``compiled`` when it covers the run (numba, no faults).
     """
-    if engine not in ("auto", "reference", "compiled"):
-        raise ConfigError(f"engine '{engine}': expected auto, reference or compiled")
-    if engine != "reference":
-        from rotor_plant import heli_fast
-        if heli_fast.supported(setup):
-            return heli_fast.run_closed_loop_fast(setup)
-        if engine == "compiled":
-            raise ConfigError("the compiled loop needs numba and a run without faults")
+    fast = run_compiled(engine, "rotor_plant.heli_fast", setup)
+    if fast is not None:
+        return fast
     n = setup.node
     rig = HeliRig(setup.rig, np.random.default_rng(n.seed))
     core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,

@@ -8,6 +8,7 @@ trajectory for the same seed.
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
@@ -15,6 +16,7 @@ from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
+from rotor_plant.errors import ConfigError
 from rotor_plant.faults import FaultInjector, FaultParams
 
 R = TypeVar("R")
@@ -227,3 +229,33 @@ def run_lockstep(core: PlantCore, read: Callable[[], R],
         if r is not None:
             core.command(list(answer(t, r)))
         core.step_sample(on_sample)
+
+
+def run_compiled(engine: str, fast_module: str, setup: Any) -> Any | None:
+    """The engine choice of the offline closed loops.
+
+    ``engine``: ``reference`` (returns ``None``: the caller steps its objects),
+    ``compiled`` (the rig's compiled loop in ``fast_module``, an error when it
+    does not cover the run) or ``auto`` (compiled when it covers the run, else
+    ``None``). The module is imported only when asked for: it pulls in numba.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The compiled loop's rows, or ``None`` for the reference path.
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``engine``; ``compiled`` for a run it does not cover.
+    """
+    if engine not in ("auto", "reference", "compiled"):
+        raise ConfigError(f"engine '{engine}': expected auto, reference or compiled")
+    if engine == "reference":
+        return None
+    fast = importlib.import_module(fast_module)
+    if fast.supported(setup):
+        return fast.run_closed_loop_fast(setup)
+    if engine == "compiled":
+        raise ConfigError("the compiled loop needs numba and a run without faults")
+    return None

@@ -16,10 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotor_control.tsmc_controller import TsmcController, TsmcParams
-from rotor_plant.errors import ConfigError
 from rotor_plant.metrics import regulation_summary
 from rotor_plant.paramspec import build, split_params
-from rotor_plant.plant_core import core_for, run_lockstep
+from rotor_plant.plant_core import core_for, run_compiled, run_lockstep
 from rotor_plant.plant_node import PlantNodeParams
 from rotor_plant.rt_sched import without_sched
 from rotor_plant.scenarios import Scenario
@@ -69,14 +68,9 @@ def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.flo
     faster); ``auto`` takes ``compiled`` when it covers the run (numba
     installed, no faults injected).
     """
-    if engine not in ("auto", "reference", "compiled"):
-        raise ConfigError(f"engine '{engine}': expected auto, reference or compiled")
-    if engine != "reference":
-        from rotor_plant import trms_fast
-        if trms_fast.supported(setup):
-            return trms_fast.run_closed_loop_fast(setup)
-        if engine == "compiled":
-            raise ConfigError("the compiled loop needs numba and a run without faults")
+    fast = run_compiled(engine, "rotor_plant.trms_fast", setup)
+    if fast is not None:
+        return fast
     n = setup.node
     rig = TrmsRig(setup.rig, np.random.default_rng(n.seed))
     core = core_for(rig, 2, n.sensor_rate, n.plant_rate, n.command_timeout,
