@@ -1,7 +1,8 @@
 # On Linux x86_64 with CPython 3.10-3.13 (where the ROS 2 wheels exist; elsewhere see
 # Dockerfile and README):
-#   make demo   closed loop over real DDS (plant + controller processes), recorded, reviewed
-#   make test   the test suite
+#   make demo      closed loop over real DDS (plant + controller processes), recorded, reviewed
+#   make test      the fast tier of the test suite (no process started but a few smoke runs)
+#   make test-all  the full suite (every DDS, real-time and stress test)
 #   make paper  the papers' figures, from runs recorded over DDS (figures in runs/paper/)
 #   make bench  the performance benchmarks (a few minutes; figures in docs/performance.md)
 # Each creates or reuses .venv/ and installs what it needs from the package registries.
@@ -16,7 +17,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_LOG_DIR ?= $(abspath log/ros)
 
-.PHONY: demo test lint bench paper venv clean
+.PHONY: demo test test-all lint bench paper venv clean
 
 venv: $(STAMP)
 
@@ -37,8 +38,15 @@ demo: $(STAMP)
 		--bag runs/demo --overwrite
 	$(PY) -m rotor_compose.review_fit runs/demo --plot runs/demo.png
 
+# The tiers (test/conftest.py): markers set from what a test starts, held by a guard. Two
+# workers (pytest-xdist) on the 2-core machine; whole files per worker in the full suite, so
+# a file's module fixtures (the colcon build) are made once. PYTEST_ARGS adds options.
+FAST_TIER := -m "not (dds or process) or smoke"
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest $(FAST_TIER) -n 2 $(PYTEST_ARGS)
+
+test-all: $(STAMP)
+	$(PY) -m pytest -n 2 --dist loadfile $(PYTEST_ARGS)
 
 paper: $(STAMP)
 	$(PY) -m rotor_compose.paper --out runs/paper

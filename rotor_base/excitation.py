@@ -108,7 +108,7 @@ class Excitation:
             # (at most 10^5 points): dividing by it puts the peak at the amplitude.
             span = params.end - params.start
             grid = np.linspace(0.0, span, int(min(1e5, max(100, 50 * params.f_high * span))))
-            peak = np.abs(np.array([self._sum(x) for x in grid])).max(axis=0)
+            peak = np.abs(self._sum(grid)).max(axis=0)
             self._peak = np.where(peak > 0, peak, 1.0)
 
     def envelope(self, t: float) -> float:
@@ -134,5 +134,11 @@ class Excitation:
             return w * self._amp * self._signs[k]
         return w * self._amp * np.clip(self._sum(tau) / self._peak, -1.0, 1.0)
 
-    def _sum(self, tau: float) -> NDArray[np.float64]:
-        return np.sin(2 * math.pi * self._freqs[:, None] * tau + self._phases).sum(axis=0)
+    def _sum(self, tau: float | NDArray[np.float64]) -> NDArray[np.float64]:
+        """The sum of the sines at ``tau`` [s]: shape (channels,) for a scalar, (N, channels)
+        for an array of N times (the peak search evaluates the whole grid at once)."""
+        tau = np.asarray(tau, dtype=float)
+        arg = 2 * math.pi * self._freqs.reshape((-1,) + (1,) * tau.ndim + (1,)) \
+            * tau[..., None] + self._phases.reshape(
+                (len(self._freqs),) + (1,) * tau.ndim + (self.channels,))
+        return np.asarray(np.sin(arg).sum(axis=0), dtype=float)

@@ -55,6 +55,33 @@ def recorded_plant(bag: BagContents, rig: str) -> dict[str, Any] | None:
     return {k: v for k, v in stored.items() if v is not None}
 
 
+def plant_sections(rig: str, flat: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """The plant-model sections of a parameter file's flat parameters, checked: they build
+    the rig's model (names, types, ranges) and name nothing of another node.
+
+    Raises
+    ------
+    ConfigError
+        What is wrong, naming ``source``.
+    """
+    from rotor_base.paramspec import build, split_params
+    from rotor_plant.heli3dof.rig import HeliRigParams
+    from rotor_plant.trms.rig import TrmsRigParams
+
+    cls = TrmsRigParams if rig == "trms" else HeliRigParams
+    sections, rest = split_params(cls, dict(flat))
+    # A file of another node (a controller's, the other rig's) would otherwise predict
+    # with the model's defaults for everything it does not name: refused instead.
+    stray = sorted(k for k in rest if "." in k)
+    if stray or not sections:
+        raise ConfigError(f"{source}: " + (f"'{stray[0]}' is not a parameter of "
+                                           f"{NODE[rig]}" if stray else "no plant "
+                                           "parameters") + f": expected a {rig} plant "
+                          f"parameter file (config/{rig}.yaml's layout)")
+    build(cls, sections)
+    return sections
+
+
 def predict(record: RigRecord, flat: Mapping[str, Any], label: str, source: str,
             segment: float = SEGMENT) -> Prediction:
     """The readings a plant file's model predicts for one bag's recorded commands.
@@ -64,20 +91,10 @@ def predict(record: RigRecord, flat: Mapping[str, Any], label: str, source: str,
     ConfigError
         The parameters do not build the rig's model (wrong names, types, ranges).
     """
-    from rotor_base.paramspec import build, split_params
+    from rotor_base.paramspec import build
     from rotor_plant.heli3dof.rig import HeliRigParams
-    from rotor_plant.trms.rig import TrmsRigParams
 
-    sections, rest = split_params(TrmsRigParams if record.rig == "trms" else HeliRigParams,
-                                  dict(flat))
-    # A file of another node (a controller's, the other rig's) would otherwise predict
-    # with the model's defaults for everything it does not name: refused instead.
-    stray = sorted(k for k in rest if "." in k)
-    if stray or not sections:
-        raise ConfigError(f"{source}: " + (f"'{stray[0]}' is not a parameter of "
-                                           f"{NODE[record.rig]}" if stray else "no plant "
-                                           "parameters") + f": expected a {record.rig} plant "
-                          f"parameter file (config/{record.rig}.yaml's layout)")
+    sections = plant_sections(record.rig, flat, source)
     if record.rig == "trms":
         from rotor_compose.calib_trms import CHANNELS, TrmsCalibration, TrmsFitOptions
 
@@ -143,8 +160,10 @@ def fit_report(path: str, bag: BagContents, report: dict[str, Any],
             sources.append(("recorded plant", f"{NODE[rig]} parameters stored in the bag",
                             stored))
         for m in models:
+            # Each file checked before any model predicts (a typo is refused at once).
             try:
                 flat = load_ros_params(m, NODE[rig])
+                plant_sections(rig, flat, m)
             except (ConfigError, OSError) as err:
                 raise BagError(f"--model {m}: {' '.join(str(err).split())}") from err
             # Labelled by the file's name; by its path when two files share a name.

@@ -1,9 +1,27 @@
 """Shared fixtures: an isolated ROS 2 graph per test (own domain, localhost only),
-processes that are always cleaned up, and an in-test rclpy context."""
+processes that are always cleaned up, and an in-test rclpy context; the two test tiers.
+
+Tiers (README, "Tests"): ``make test`` runs the fast tier, ``-m "not (dds or process) or
+smoke"``; ``make test-all`` runs every test. Markers (registered in pyproject.toml, strict):
+
+- ``dds``: the test starts ROS nodes or an rclpy context. Set here, from the fixtures a test
+  takes (:data:`DDS_FIXTURES`), never by hand, so a new DDS test cannot land in the fast
+  tier by forgetting a marker.
+- ``process``: the test starts another process (a command line, a colcon build). Set by
+  hand or by a fixture in :data:`PROCESS_FIXTURES`; :func:`_tier_guard` fails a test that
+  starts a process or an rclpy context without being marked, so the markers cannot lie.
+- ``smoke``: a ``dds`` or ``process`` test the fast tier runs all the same (one closed loop
+  per rig over DDS, the contract check on one emulator, the layer rule).
+- ``realtime``: the test's point is wall-clock timing (a real-time back end).
+- ``slow``: more than about 20 s on this 2-core machine when idle.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
+import importlib
+import io
 import json
 import os
 import signal
@@ -24,6 +42,61 @@ CONFIG = ROOT / "config"
 # 0 is every user's default graph, so tests take 1-101.
 DOMAINS = range(1, 102)
 DOMAIN_LOCKS = Path(os.environ.get("ROTOR_RIG_DOMAIN_LOCKS", "/tmp/rotor_rig_domains"))
+# Fixtures that put a test on a ROS graph (marker dds) or start processes (marker process).
+DDS_FIXTURES = frozenset({"ros_env", "procs", "ros_node"})
+PROCESS_FIXTURES = frozenset({"colcon_install", "trms_bag", "heli_bag"})
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """``--rounds N``: how often the tests that repeat a race (stop while running) repeat it.
+    The suite runs 2; a hunt for a rare race runs more (``make test-all PYTEST_ARGS=
+    "--rounds 6 -k stop_cleanly"``: 6 rounds found the rclpy shutdown race one stop in five)."""
+    parser.addoption("--rounds", type=int, default=2, metavar="N",
+                     help="rounds of the repeated-race tests (default 2)")
+
+
+@pytest.fixture
+def rounds(request: pytest.FixtureRequest) -> int:
+    """The ``--rounds`` option (at least 1)."""
+    n = int(request.config.getoption("--rounds"))
+    if n < 1:
+        raise pytest.UsageError(f"--rounds {n}: expected a whole number >= 1")
+    return n
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark every test by what its fixtures start (see the module docstring)."""
+    for item in items:
+        names = set(getattr(item, "fixturenames", ()))
+        if names & DDS_FIXTURES:
+            item.add_marker(pytest.mark.dds)
+        if names & PROCESS_FIXTURES:
+            item.add_marker(pytest.mark.process)
+
+
+class UnmarkedProcessError(RuntimeError):
+    """A test that is not marked ``dds`` or ``process`` started a process or rclpy."""
+
+
+@pytest.fixture(autouse=True)
+def _tier_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Hold the fast tier's promise test by test: a test without the ``dds`` or ``process``
+    marker that starts a process or an rclpy context fails, naming the marker it needs."""
+    node = request.node
+    if node.get_closest_marker("dds") or node.get_closest_marker("process"):
+        return
+
+    def refuse(what: str, marker: str) -> Callable[..., Any]:
+        def raiser(*args: Any, **kwargs: Any) -> Any:
+            raise UnmarkedProcessError(
+                f"{node.nodeid} {what} but is not marked {marker!r}: mark it "
+                f"@pytest.mark.{marker} (the fast tier runs only unmarked tests)")
+        return raiser
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse("starts a process", "process"))
+    monkeypatch.setattr(os, "fork", refuse("forks a process", "process"))
+    if "rclpy" in sys.modules:
+        monkeypatch.setattr(sys.modules["rclpy"], "init", refuse("starts rclpy", "dds"))
 
 
 def claim_domain() -> tuple[int, int]:
@@ -149,6 +222,35 @@ def ros_node(ros_env: dict[str, str]):
     rclpy.shutdown(context=ctx)
 
 
+def run_cli(main: Callable[[list[str]], object], *argv: str
+            ) -> subprocess.CompletedProcess[str]:
+    """Run a console script's ``main(argv)`` in this process as its command line would run:
+    what it writes to stdout and stderr, and its exit code (``SystemExit``, or 0).
+
+    The tools' argument parsing, checks and messages are the same code either way; a
+    fresh interpreter costs 2-4 s of imports, so the many error-message cases run here and
+    each tool keeps one subprocess case for the exit-code contract itself.
+    """
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            returned = main(list(argv))
+            code = returned if isinstance(returned, int) else 0
+        except SystemExit as exit_:
+            if exit_.code is None or isinstance(exit_.code, int):
+                code = exit_.code or 0
+            else:                                   # sys.exit("message"), as Python does
+                err.write(f"{exit_.code}\n")
+                code = 1
+    return subprocess.CompletedProcess(list(argv), code, out.getvalue(), err.getvalue())
+
+
+def run_module(module: str, *argv: str) -> subprocess.CompletedProcess[str]:
+    """``python -m MODULE ARGV`` of an offline tool, run in this process (:func:`run_cli`)."""
+    return run_cli(importlib.import_module(module).main, *argv)
+
+
 def leftover_nodes(domain: str, with_pid: bool = False) -> list[Any]:
     """Command lines (with ``with_pid``: ``(pid, command line)``) of live processes of this
     project on ROS domain ``domain``."""
@@ -199,9 +301,7 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     # Nobody advanced or answered without waiting: the condition for equal rows.
     info = json.loads(rig.stdout)
     assert (info["lockstep_timeouts"], info.get("estimate_waits_timed_out", 0)) == (0, 0)
-    sim = subprocess.run([sys.executable, "-m", "rotor_compose.sim", *args, "--csv",
-                          str(tmp_path / "sim.csv")], env=ros_env, cwd=ROOT,
-                         capture_output=True, text=True, timeout=120, check=False)
+    sim = run_module("rotor_compose.sim", *args, "--csv", str(tmp_path / "sim.csv"))
     assert sim.returncode == 0, sim.stderr
     a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)

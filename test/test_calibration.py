@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, assert_lockstep_equals_sim
+from conftest import ROOT, assert_lockstep_equals_sim, run_module
 
 from rotor_base.errors import ConfigError
 from rotor_base.excitation import Excitation, ExcitationParams
@@ -42,7 +42,8 @@ def test_excitation_is_bounded_seeded_and_confined_to_its_window(kind: str) -> N
     inside = (t >= 3.0) & (t < 11.0)
     assert np.all(v[(t < 2.0) | (t >= 12.0)] == 0.0)
     assert np.std(v[inside, 0]) > 0.1          # it does excite, at a good fraction of the peak
-    again = np.array([Excitation(p, 2).value(x) for x in t])
+    twin = Excitation(p, 2)
+    again = np.array([twin.value(x) for x in t])
     np.testing.assert_array_equal(v, again)
     other = Excitation(ExcitationParams(**{**p.__dict__, "seed": 6}), 2)
     assert not np.array_equal(v, np.array([other.value(x) for x in t]))
@@ -73,14 +74,7 @@ def test_tsmc_adds_the_excitation_to_its_command_before_the_clamp() -> None:
                                    atol=1e-12)
 
 
-def test_identification_scenario_over_dds_equals_offline(ros_env: dict[str, str],
-                                                         tmp_path: Path) -> None:
-    """The excitation is a function of the controller's time: lock-step gives rotor_sim's run."""
-    assert_lockstep_equals_sim(ros_env, tmp_path,
-                               ["trms", "--scenario", "identification", "--duration", "10"],
-                               (5000, len(trms_loop.COLUMNS)))
-
-
+@pytest.mark.slow
 def test_calibrated_trms_predicts_a_perturbed_plant_it_never_saw() -> None:
     """Issue 17's figure on one seeded case: the calibrated emulator's closed-loop error on
     a scenario it was not fitted on is at most a quarter of the nominal emulator's."""
@@ -142,14 +136,20 @@ def test_bag_folder_resolves_to_its_mcap(tmp_path: Path) -> None:
 
 def _run(args: list[str], env: dict[str, str], timeout: float = 600
          ) -> subprocess.CompletedProcess[str]:
+    """``python -m ARGS``: ``rig`` as its own process (it starts the nodes), the offline
+    tools in this process (the same code; a fresh interpreter costs seconds)."""
+    if args[0] != "rotor_compose.rig":
+        return run_module(*args)
     return subprocess.run([sys.executable, "-m", *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
+@pytest.mark.slow
 def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
         ros_env: dict[str, str], tmp_path: Path) -> None:
-    """Record the identification run of a perturbed plant over DDS, calibrate from the bag
-    (given as a rosbag2 folder), then run rotor_sim and rotor_analysis on the result."""
+    """Record the identification run of a perturbed plant over DDS (equal to rotor_sim's),
+    calibrate from the bag (given as a rosbag2 folder), then run rotor_sim and
+    rotor_analysis on the result."""
     nominal_file = default_config("trms.yaml")
     nominal = load_ros_params(nominal_file, "trms_node")
     hidden = tmp_path / "hidden.yaml"
@@ -158,10 +158,12 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
                                       {}, []), encoding="utf-8")
     bag_dir = tmp_path / "ident"
     bag_dir.mkdir()
-    rig = _run(["rotor_compose.rig", "trms", "--scenario", "identification", "--duration",
-                "24", "--mode", "lockstep", "--params-file", str(hidden), "--bag",
-                str(bag_dir / "ident_0.mcap")], ros_env)
-    assert (bag_dir / "ident_0.mcap").exists(), rig.stderr
+    # The excitation is a function of the controller's time: the recorded lock-step run
+    # over DDS is rotor_sim's run, sample for sample.
+    assert_lockstep_equals_sim(ros_env, tmp_path, [
+        "trms", "--scenario", "identification", "--duration", "24", "--params-file",
+        str(hidden)], (12000, len(trms_loop.COLUMNS)), ("--bag", str(bag_dir / "ident_0.mcap")))
+    assert (bag_dir / "ident_0.mcap").exists()
     out, report = tmp_path / "calibrated.yaml", tmp_path / "report"
     cal = _run(["rotor_compose.calibrate", "trms", str(bag_dir), "--out", str(out),
                 "--report", str(report), "--json"],

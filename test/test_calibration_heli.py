@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, assert_lockstep_equals_sim
+from conftest import ROOT, assert_lockstep_equals_sim, run_module
 
 from rotor_base.paramspec import build, load_ros_params, split_params
 from rotor_compose import heli_loop
@@ -31,6 +31,10 @@ HIDDEN = {"true_plant.p_scale": [1.15, 1.1, 1.5, 0.85, 1.0, 0.9, 1.3, 1.1, 1.2, 
 
 def _run(args: list[str], env: dict[str, str], timeout: float = 600
          ) -> subprocess.CompletedProcess[str]:
+    """``python -m ARGS``: ``rig`` as its own process (it starts the nodes), the offline
+    tools in this process (the same code; a fresh interpreter costs seconds)."""
+    if args[0] != "rotor_compose.rig":
+        return run_module(*args)
     return subprocess.run([sys.executable, "-m", *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, check=False)
 
@@ -40,6 +44,7 @@ def _version() -> str:
     return text.split("<version>", 1)[1].split("</version>", 1)[0]
 
 
+@pytest.mark.slow
 def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
         ros_env: dict[str, str], tmp_path: Path) -> None:
     nominal_file = default_config("heli3dof.yaml")

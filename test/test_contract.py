@@ -90,8 +90,9 @@ def _node(module: str, rig: str, *args: str) -> list[str]:
             str(CONFIG / f"{rig}.yaml"), *args]
 
 
-@pytest.mark.parametrize(("rig", "module"), [("trms", "rotor_plant.trms.node"),
-                                             ("heli3dof", "rotor_plant.heli3dof.node")])
+@pytest.mark.parametrize(("rig", "module"), [
+    pytest.param("trms", "rotor_plant.trms.node", marks=pytest.mark.smoke),
+    ("heli3dof", "rotor_plant.heli3dof.node")])
 def test_emulators_pass_the_whole_check(rig, module, ros_env) -> None:
     results = contract_check(ros_env, rig, _node(module, rig))
     assert not _failed(results), _failed(results)
@@ -103,6 +104,7 @@ def test_emulators_pass_the_whole_check(rig, module, ros_env) -> None:
 
 
 @pytest.mark.parametrize("rig", ["trms", "heli3dof"])
+@pytest.mark.slow
 def test_bag_replay_passes_the_sensor_half(rig, ros_env, tmp_path) -> None:
     bag = tmp_path / f"{rig}.mcap"
     res = subprocess.run([sys.executable, "-m", "rotor_compose.rig", rig, "--mode",

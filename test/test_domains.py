@@ -5,9 +5,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 from conftest import DOMAINS, ROOT, claim_domain, release_domain
 
 
+@pytest.mark.process
 def test_a_held_domain_is_not_given_to_another_process() -> None:
     held = [claim_domain() for _ in range(3)]
     try:

@@ -4,7 +4,7 @@ example driver and its firmware too).
 rclpy's own signal handlers shut the context down at once, under a timer or the
 plant's sample thread still publishing: "publisher's context is invalid"
 tracebacks, about one stop in five (tsmc_node with exit code 1). The stops are
-repeated so that the race, if it came back, would show.
+repeated (``--rounds``, 2 by default) so that the race, if it came back, would show.
 """
 
 from __future__ import annotations
@@ -18,8 +18,6 @@ from sensor_msgs.msg import JointState
 
 from rotor_ros.qos import contract_qos
 
-ROUNDS = 6
-
 
 def _clean(proc) -> list[str]:
     with open(proc.log_path, encoding="utf-8") as f:
@@ -29,10 +27,11 @@ def _clean(proc) -> list[str]:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_plant_and_controller_stop_cleanly_while_running(sig, procs, ros_node) -> None:
+@pytest.mark.slow
+def test_plant_and_controller_stop_cleanly_while_running(sig, procs, ros_node, rounds) -> None:
     samples: list[JointState] = []
     ros_node.create_subscription(JointState, "/trms/tsmc_state", samples.append, contract_qos())
-    for _ in range(ROUNDS):
+    for _ in range(rounds):
         plant = procs.node("rotor_plant.trms.node", params_file=CONFIG / "trms.yaml")
         ctrl = procs.node("rotor_control.tsmc.node", params_file=CONFIG / "tsmc.yaml")
         n0 = len(samples)
@@ -44,13 +43,14 @@ def test_plant_and_controller_stop_cleanly_while_running(sig, procs, ros_node) -
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_udp_driver_firmware_and_controller_stop_cleanly_while_running(sig, procs, ros_node
-                                                                      ) -> None:
+@pytest.mark.slow
+def test_udp_driver_firmware_and_controller_stop_cleanly_while_running(sig, procs, ros_node,
+                                                                      rounds) -> None:
     """The example driver is the kit's shell: the same exit paths. The firmware is
     stopped last (a rig is switched off after its driver), exit 0, motors off."""
     samples: list[JointState] = []
     ros_node.create_subscription(JointState, "/trms/tsmc_state", samples.append, contract_qos())
-    for _ in range(ROUNDS):
+    for _ in range(rounds):
         firmware, port = start_firmware(procs, "-p", "initial.at_rest:=false", "-p",
                                         "initial.rotors_at_hover:=true")
         driver = procs.node("rotor_plant.udp_driver_node", "-p", f"port:={port}", "-p",

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import assert_lockstep_equals_sim
+from conftest import assert_lockstep_equals_sim, run_module
 
 from rotor_base.errors import ConfigError
 from rotor_base.faults import FaultInjector, FaultParams
@@ -127,15 +125,14 @@ def test_faults_off_leave_the_run_bit_identical() -> None:
     assert a == b
 
 
+@pytest.mark.slow
 def test_faults_over_dds_equal_rotor_sim_and_are_marked_in_the_bag(ros_env, tmp_path) -> None:
     """The faults scenario: lock-step over DDS, recorded; the same trajectory offline."""
     args = ["trms", "--scenario", "faults", "--duration", "11", "--seed", "1"]
     # 0.1 s of samples dropped: 5500 - 50 rows.
     assert_lockstep_equals_sim(ros_env, tmp_path, args, (5500 - 50, 10),
                                ("--bag", str(tmp_path / "faults.mcap")))
-    review = subprocess.run([sys.executable, "-m", "rotor_bag.review",
-                             str(tmp_path / "faults.mcap"), "--json"], env=ros_env,
-                            capture_output=True, text=True, timeout=120, check=False)
+    review = run_module("rotor_bag.review", str(tmp_path / "faults.mcap"), "--json")
     assert review.returncode == 0, review.stderr
     report = json.loads(review.stdout)
     # The dropout shows as lost samples on the stamp grid, apart from receive gaps.

@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from conftest import CONFIG, ROOT, assert_lockstep_equals_sim
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -55,11 +56,14 @@ def _run(args: list[str], env, cwd=ROOT, timeout=180) -> subprocess.CompletedPro
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
+@pytest.mark.smoke
+@pytest.mark.slow
 def test_rig_lockstep_without_adaptation_equals_rotor_sim(ros_env, tmp_path) -> None:
     args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "6", "--seed", "2"]
     assert_lockstep_equals_sim(ros_env, tmp_path, args, (3000, 27))
 
 
+@pytest.mark.slow
 def test_identifier_estimates_change_the_law_while_it_runs(ros_env) -> None:
     """Three processes; the controller takes the identifier's estimates and tracks better."""
     args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "20", "--json"]
@@ -111,6 +115,7 @@ def test_identifier_reset_service_restores_the_initial_estimates(procs, ros_node
     assert ros_node.spin_until(reset_seen, 10)
 
 
+@pytest.mark.slow
 def test_rig_lockstep_with_the_identifier_equals_rotor_sim(ros_env, tmp_path) -> None:
     """Adaptive lock-step is deterministic: the controller waits for the identifier's
     verdict on each sample, so the three processes give rotor_sim's rows to the bit

@@ -85,8 +85,8 @@ def test_the_tree_has_every_layer() -> None:
             "rotor_bag.recorder_node", "rotor_compose.rig"} <= names
 
 
-@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m for m, _ in MODULES])
-def test_imports_run_downward_only(module: str, path: Path) -> None:
+def upward_imports(module: str, path: Path) -> list[str]:
+    """The imports of ``module`` that break the layer rule (upward, or into another home)."""
     pkg = module.split(".", maxsplit=1)[0]
     bad = []
     for name in imported(path, module):
@@ -100,17 +100,39 @@ def test_imports_run_downward_only(module: str, path: Path) -> None:
             continue
         if RANK[top] >= RANK[pkg]:
             bad.append(f"{name} (rank {RANK[top]} from rank {RANK[pkg]})")
-    assert not bad, f"{module} imports upward or sideways: {sorted(bad)}"
+    return sorted(bad)
 
 
-@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m for m, _ in MODULES])
-def test_ros_is_imported_only_by_nodes_and_rotor_ros(module: str, path: Path) -> None:
-    if ros_allowed(module):
-        return
-    bad = sorted(n for n in imported(path, module) if n.split(".")[0] in ROS)
-    assert not bad, f"{module} is not a node nor in rotor_ros and imports {bad}"
+def test_imports_run_downward_only() -> None:
+    """Every module of the tree, one line per module that imports upward or sideways."""
+    bad = {m: b for m, path in MODULES if (b := upward_imports(m, path))}
+    assert not bad, "imports upward or sideways:\n" + "\n".join(
+        f"  {m}: {b}" for m, b in bad.items())
 
 
+def test_the_layer_check_sees_an_upward_import(tmp_path: Path) -> None:
+    """The rule above is not vacuous: a foundation module importing the composition layer,
+    and one rig home importing the other, are both named."""
+    f = tmp_path / "m.py"
+    f.write_text("from rotor_compose import rig\nimport rotor_plant.heli3dof.model\n")
+    assert upward_imports("rotor_base.m", f) == [
+        "rotor_compose (rank 3 from rank 0)", "rotor_compose.rig (rank 3 from rank 0)",
+        "rotor_plant.heli3dof.model (rank 2 from rank 0)"]
+    assert upward_imports("rotor_plant.trms.m", f) == [
+        "rotor_compose (rank 3 from rank 2)", "rotor_compose.rig (rank 3 from rank 2)",
+        "rotor_plant.heli3dof.model (another home in rotor_plant)"]
+
+
+def test_ros_is_imported_only_by_nodes_and_rotor_ros() -> None:
+    """One line per module that is neither a node nor in rotor_ros and imports ROS."""
+    bad = {m: b for m, path in MODULES if not ros_allowed(m)
+           and (b := sorted(n for n in imported(path, m) if n.split(".")[0] in ROS))}
+    assert not bad, "not a node nor in rotor_ros, imports ROS:\n" + "\n".join(
+        f"  {m}: {b}" for m, b in bad.items())
+
+
+@pytest.mark.process
+@pytest.mark.smoke
 def test_every_other_module_imports_with_ros_blocked() -> None:
     """Import each ROS-free module in a fresh interpreter in which rclpy and the message
     packages cannot be imported at all."""

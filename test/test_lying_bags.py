@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 import zstandard
-from conftest import ROOT
+from conftest import ROOT, run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType, Writer
@@ -23,6 +23,7 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from rotor_bag.msgdefs import full_definition
+from rotor_bag.review import main as review_main
 from rotor_control.tsmc.node import STATE_NAMES
 
 ENC, STATE = "/trms/encoders", "/trms/tsmc_state"
@@ -62,8 +63,8 @@ def write_run(path: Path, *, enc_names=("pitch", "yaw"), state_names=STATE_NAMES
 
 
 def review(path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "rotor_bag.review", str(path), *args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120, check=False)
+    """``bag_review PATH ARGS`` (in this process: the same parsing, checks and messages)."""
+    return run_cli(review_main, str(path), *args)
 
 
 def _no_schema(w: Writer) -> None:
@@ -163,6 +164,7 @@ def _bomb(path: Path, chunks: int = 5, size: int = 480 * 2**20) -> Path:
     return path
 
 
+@pytest.mark.process          # the peak RSS of a fresh interpreter
 def test_a_decompression_bomb_is_refused_with_bounded_memory(tmp_path: Path) -> None:
     path = _bomb(tmp_path / "bomb.mcap")
     assert path.stat().st_size < 200_000

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, leftover_nodes
+from conftest import ROOT, leftover_nodes, run_cli, run_module
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_bag.reader import decode, read_bag
+from rotor_bag.review import main as review_main
 from rotor_base import contract
 
 RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -151,9 +152,7 @@ def test_sigterm_closes_and_a_hard_kill_keeps_the_written_chunks(procs, ros_node
     killed = read_bag(paths[signal.SIGKILL])
     assert not killed.complete
     assert 2000 < killed.count("/t/data") <= 3000     # all but the open chunk
-    review = subprocess.run([sys.executable, "-m", "rotor_bag.review",
-                             str(paths[signal.SIGKILL]), "--json"], capture_output=True,
-                            text=True, timeout=60, check=False)
+    review = run_cli(review_main, str(paths[signal.SIGKILL]), "--json")
     assert review.returncode == 3
     assert json.loads(review.stdout)["topics"]["/t/data"]["count"] == killed.count("/t/data")
     assert "incomplete" in review.stderr
@@ -170,6 +169,7 @@ def test_recorder_refuses_to_overwrite(procs, tmp_path) -> None:
         assert "exists" in f.read()
 
 
+@pytest.mark.slow
 def test_a_recorder_frozen_in_a_lockstep_run_paces_it_and_loses_nothing(ros_env, ros_node,
                                                                         tmp_path) -> None:
     """SIGSTOP of the recorder mid-run for up to 8 s: lock-step outruns the plant's
@@ -210,9 +210,7 @@ def test_a_recorder_frozen_in_a_lockstep_run_paces_it_and_loses_nothing(ros_env,
             rig.kill()
         _, err = rig.communicate(timeout=30)
     assert rig.returncode == 0, err.decode()
-    review = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(bag), "--json"],
-                            env=ros_env, capture_output=True, text=True, timeout=120,
-                            check=False)
+    review = run_cli(review_main, str(bag), "--json")
     assert review.returncode == 0, review.stderr
     topics = json.loads(review.stdout)["topics"]
     for topic in ("/trms/encoders", "/trms/tachometers", "/trms/motor_voltage",
@@ -222,6 +220,7 @@ def test_a_recorder_frozen_in_a_lockstep_run_paces_it_and_loses_nothing(ros_env,
         assert topics[topic]["lost_samples"] == 0, topic
 
 
+@pytest.mark.slow
 def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(ros_env,
                                                                    tmp_path) -> None:
     """A lock-step run (about 2.5x real time: 2500 messages/s on five topics), recorded in
@@ -240,10 +239,9 @@ def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(ros_env,
     assert set(summary["exit_codes"]) == {"recorder", "trms_node", "tsmc_node"}
     assert f"recorded the run to {bag}" in rig.stderr
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "rig_0.mcap"]
-    review = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(bag), "--json",
+    review = run_cli(review_main, str(bag), "--json",
                              "--plot", str(tmp_path / "run.png"), "--csv",
-                             str(tmp_path / "csv")], env=ros_env, capture_output=True,
-                            text=True, timeout=120, check=False)
+                             str(tmp_path / "csv"))
     assert review.returncode == 0, review.stderr
     assert f"wrote {tmp_path / 'run.png'}" in review.stderr
     r = json.loads(review.stdout)
@@ -269,9 +267,7 @@ def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(ros_env,
         assert reader.message_count == r["messages"]
     # One run, one set of figures: what rig saw live, what the bag holds, what the
     # closed loop without ROS computes (lock-step is deterministic).
-    sim = subprocess.run([sys.executable, "-m", "rotor_compose.sim", "trms", "--duration", "8",
-                          "--seed", "4", "--json"], cwd=ROOT, capture_output=True, text=True,
-                         timeout=120, check=False)
+    sim = run_module("rotor_compose.sim", "trms", "--duration", "8", "--seed", "4", "--json")
     assert sim.returncode == 0, sim.stderr
     offline = json.loads(sim.stdout)
     for key in ("rms_error", "peak_error", "final_error"):
@@ -318,8 +314,7 @@ def test_review_gives_one_clear_line_for_a_bad_file(damage: str, tmp_path) -> No
     else:
         path.write_bytes(b"")
     t0 = time.monotonic()
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(path)],
-                         capture_output=True, text=True, timeout=60, check=False)
+    res = run_cli(review_main, str(path))
     assert time.monotonic() - t0 < 30
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
@@ -393,6 +388,7 @@ def test_foxglove_layout_is_the_generated_one_and_names_contract_topics() -> Non
         assert f'"{topic}.' in text
 
 
+@pytest.mark.slow
 def test_review_of_a_helicopter_run_with_the_identifier(ros_env, tmp_path) -> None:
     bag = tmp_path / "heli.mcap"
     rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "heli3dof", "--mode",
@@ -402,9 +398,8 @@ def test_review_of_a_helicopter_run_with_the_identifier(ros_env, tmp_path) -> No
                          check=False)
     assert rig.returncode == 0, rig.stderr
     summary = json.loads(rig.stdout)
-    review = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(bag), "--json",
-                             "--plot", str(tmp_path / "heli.png")], env=ros_env,
-                            capture_output=True, text=True, timeout=120, check=False)
+    review = run_cli(review_main, str(bag), "--json",
+                             "--plot", str(tmp_path / "heli.png"))
     assert review.returncode == 0, review.stderr
     fig = json.loads(review.stdout)["rigs"]["heli3dof"]
     assert fig["samples"] == 4000

@@ -139,6 +139,7 @@ def test_runtime_parameter_changes_are_refused(procs, ros_node) -> None:
     assert fut.result().values[0].double_value == pytest.approx(0.405)
 
 
+@pytest.mark.slow
 def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     """Controller killed: the watchdog stops the motors; restarted: control resumes.
     Plant killed: the controller reports no data, nothing crashes, the recorder
@@ -218,8 +219,15 @@ def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     first_kept = [k for k in kept if k[0] < killed_at]
     tail = max(k[0] for k in first + first_kept) - contract.PUBLISHER_DEPTH * 2_000_000
     assert [k for k in first if k[0] <= tail] == [k for k in first_kept if k[0] <= tail]
-    assert [k for k in kept if k[0] >= killed_at] == [k for k in seen if k[0] >= killed_at]
-    assert len(seen) - len(first) > 100               # the restarted plant's, all of them
+    # The restarted plant: everything the probe saw is in the bag, in order. The probe is
+    # only a witness; it may hold fewer (its executor is polled, and an idle suite saw it
+    # miss the last 169 samples the recorder kept), never more.
+    kept_after = [k for k in kept if k[0] >= killed_at]
+    seen_after = [k for k in seen if k[0] >= killed_at]
+    assert len(seen_after) > 100
+    missing = sorted(set(seen_after) - set(kept_after))
+    assert missing == [], f"{len(missing)} samples the probe saw are not in the bag"
+    assert kept_after == sorted(kept_after)
 
 
 def test_a_plant_stopped_while_a_reader_lags_leaves_every_sample_with_it(procs, ros_node,

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT
+from conftest import ROOT, run_cli
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -24,6 +24,7 @@ from rotor_bag.figures import lost_samples, review
 from rotor_bag.prediction import Prediction, format_fit, residual_figures
 from rotor_bag.reader import read_bag
 from rotor_bag.review import export_csv
+from rotor_bag.review import main as review_main
 from rotor_bag.writer import BagExistsError, BagWriter, QosDescription
 from rotor_base import vocabulary
 from rotor_base.metrics import regulation_summary, tracking_summary
@@ -89,6 +90,33 @@ def test_a_single_file_bag_stays_available(tmp_path) -> None:
     assert read_bag(path).count("/trms/encoders") == 100
 
 
+@pytest.mark.process
+def test_bag_review_exit_codes_are_the_command_lines(tmp_path) -> None:
+    """The exit-code contract from a real command line (the other cases run ``main`` in
+    this process): 0 for a review, 2 and one line for what is not a bag, 3 for a bag that
+    was never closed."""
+    def cli(path: Path) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "rotor_bag.review", str(path)],
+                              capture_output=True, text=True, timeout=120, check=False)
+
+    ok = cli(_bag(tmp_path / "ok"))
+    assert (ok.returncode, ok.stderr) == (0, "")
+    (tmp_path / "notes.mcap").write_text("just some notes\n")
+    bad = cli(tmp_path / "notes.mcap")
+    assert bad.returncode == 2
+    assert len(bad.stderr.splitlines()) == 1
+    assert bad.stderr.startswith("bag_review: ")
+    folder = tmp_path / "killed"
+    w = BagWriter(folder, chunk_size=1024)
+    w.add_topic("/trms/encoders", "sensor_msgs/msg/JointState", [QosDescription()])
+    for k in range(200):
+        w.write("/trms/encoders", _joint(k), k, k)
+    w.flush()
+    killed = cli(folder)
+    assert killed.returncode == 3, killed.stderr
+    w.close()
+
+
 def test_a_killed_folder_recording_is_read_from_its_one_mcap(tmp_path) -> None:
     """No metadata.yaml (rosbag2 writes it on close): the data file is still found."""
     folder = tmp_path / "killed"
@@ -97,8 +125,7 @@ def test_a_killed_folder_recording_is_read_from_its_one_mcap(tmp_path) -> None:
     for k in range(200):
         w.write("/trms/encoders", _joint(k), k, k)
     w.flush()                       # a hard kill now: no footer, no metadata.yaml
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(folder)],
-                         capture_output=True, text=True, timeout=120, check=False)
+    res = run_cli(review_main, str(folder))
     assert res.returncode == 3, res.stderr
     assert "incomplete" in res.stderr
     w.close()
@@ -144,8 +171,7 @@ def test_review_of_a_lying_metadata_file_is_one_line(tmp_path, content: str,
     folder = tmp_path / "a"
     folder.mkdir()
     (folder / "metadata.yaml").write_text(content)
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(folder)],
-                         capture_output=True, text=True, timeout=60, check=False)
+    res = run_cli(review_main, str(folder))
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1
     assert match in res.stderr
@@ -257,22 +283,20 @@ def test_csv_columns_are_named_by_joint_and_field_levels_are_numbers(tmp_path) -
 
 def test_review_says_what_it_wrote(tmp_path) -> None:
     bag = _bag(tmp_path / "b")
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(bag), "--csv",
-                          str(tmp_path / "csv")], capture_output=True, text=True,
-                         timeout=120, check=False)
+    res = run_cli(review_main, str(bag), "--csv",
+                          str(tmp_path / "csv"))
     assert res.returncode == 0, res.stderr
     assert f"wrote 4 CSV files in {tmp_path / 'csv'}/" in res.stderr
 
 
 def test_two_bags_are_compared_side_by_side(tmp_path) -> None:
     a, b = _bag(tmp_path / "a"), _bag(tmp_path / "b.mcap", samples=range(150))
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(a), str(b),
-                          "--json"], capture_output=True, text=True, timeout=120, check=False)
+    res = run_cli(review_main, str(a), str(b),
+                          "--json")
     assert res.returncode == 0, res.stderr
     reports = json.loads(res.stdout)
     assert [r["topics"]["/trms/encoders"]["count"] for r in reports] == [100, 150]
-    res = subprocess.run([sys.executable, "-m", "rotor_bag.review", str(a), str(b)],
-                         capture_output=True, text=True, timeout=120, check=False)
+    res = run_cli(review_main, str(a), str(b))
     assert res.returncode == 0, res.stderr
     assert "2 bags compared" in res.stdout
     span = next(line for line in res.stdout.splitlines() if line.startswith("recording span"))

@@ -48,6 +48,7 @@ def test_priority_zero_changes_nothing_and_bad_priority_is_refused() -> None:
         apply_realtime_priority(99)
 
 
+@pytest.mark.process
 def test_every_thread_follows_what_is_reported() -> None:
     """A thread started before the call (as DDS starts its own) is moved too."""
     status, policies, _ = _run("""
@@ -69,6 +70,7 @@ def test_every_thread_follows_what_is_reported() -> None:
         assert got == {os.SCHED_OTHER}
 
 
+@pytest.mark.process
 def test_without_the_right_one_warning_and_normal_scheduling() -> None:
     status, policy, stderr = _run("""
         import logging, os, resource

@@ -106,6 +106,7 @@ def test_bad_distributions_are_refused(text: str, match: str, tmp_path) -> None:
         mc.load_distributions(path)
 
 
+@pytest.mark.process
 def test_process_pool_and_dask_give_the_results_of_the_serial_runner() -> None:
     specs = _specs(6)
     quiet = mc.progress_bar(6, "", enabled=False)

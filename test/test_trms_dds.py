@@ -68,6 +68,7 @@ def _diag_values(msg: DiagnosticArray) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values}
 
 
+@pytest.mark.realtime
 def test_bad_commands_are_rejected_and_counted_realtime(procs, ros_node) -> None:
     diags: list[DiagnosticArray] = []
     samples: list[JointState] = []
@@ -125,6 +126,8 @@ def test_offline_closed_loop_returns_to_hover(scenario: str) -> None:
     assert max(s["peak_error"].values()) >= (0.3 if scenario == "start_offset" else 0.2)
 
 
+@pytest.mark.smoke
+@pytest.mark.slow
 def test_rig_lockstep_over_dds_equals_rotor_sim(ros_env, tmp_path) -> None:
     args = ["trms", "--scenario", "pitch_disturbance", "--duration", "4", "--seed", "5"]
     assert_lockstep_equals_sim(ros_env, tmp_path, args, (2000, 10))
