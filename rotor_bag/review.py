@@ -116,6 +116,23 @@ def format_review(path: str, r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+# The chatter figure's parts as the comparison table names them (docs/chatter.md).
+CHATTER_LABELS = (("mean_abs_dv", "mean |dV| per sample"), ("p99_abs_dv", "p99 |dV|"),
+                  ("max_abs_dv", "max |dV|"), ("large_step_fraction", "steps > 0.5 V"),
+                  ("hf_rms", "rms above the cutoff"))
+
+
+def _whole_run(c: dict[str, Any]) -> dict[str, Any]:
+    return c.get("whole_run") or {}
+
+
+def _chatter_value(c: dict[str, Any], part: str, motor: str) -> str:
+    value = c.get(part, {}).get(motor)
+    if part == "large_step_fraction" and value is not None:
+        return _f(100.0 * value, fmt=".2f")
+    return _f(value)
+
+
 def _compare_rows(reports: Sequence[dict[str, Any]]) -> list[tuple[str, list[str]]]:
     """(label, one text per bag) of every figure that some bag of the comparison has."""
     rows: list[tuple[str, list[str]]] = [
@@ -129,15 +146,19 @@ def _compare_rows(reports: Sequence[dict[str, Any]]) -> list[tuple[str, list[str
                 continue
             unit = f" [{f.unit}]" if f.unit else ""
             if f.per == "chatter":
-                # A mapping of figures per motor (docs/chatter.md): one row per figure
-                # and motor (it was formatted as one number, and the comparison crashed).
-                for part, label in (("mean_abs_dv", "mean |dV| per sample"),
-                                    ("hf_rms", "rms above the cutoff")):
-                    per_motor = list(dict.fromkeys(
-                        m for g in figs for m in (g.get(f.key) or {}).get(part, {})))
-                    for m in per_motor:
-                        rows.append((f"{rig} {f.label} {label} {m}{unit}", [
-                            _f((g.get(f.key) or {}).get(part, {}).get(m)) for g in figs]))
+                # A mapping of figures per motor (docs/chatter.md): one row per figure,
+                # scope and motor (it was formatted as one number, and the comparison
+                # crashed).
+                for scope, pick in (("", lambda c: c), ("whole run ", _whole_run)):
+                    for part, label in CHATTER_LABELS:
+                        per_motor = list(dict.fromkeys(
+                            m for g in figs
+                            for m in pick(g.get(f.key) or {}).get(part, {})))
+                        for m in per_motor:
+                            rows.append((f"{rig} {f.label} {scope}{label} {m}"
+                                         f"{' [%]' if part == 'large_step_fraction' else unit}",
+                                         [_chatter_value(pick(g.get(f.key) or {}), part, m)
+                                          for g in figs]))
                 continue
             if f.per == "output":
                 names = list(dict.fromkeys(n for g in figs for n in g.get(f.key, {})))

@@ -100,13 +100,20 @@ def tracking_summary(t: ArrayLike, errors: ArrayLike, voltages: ArrayLike,
     return {k: s[k] for k in TRACKING_FIGURES}
 
 
+# The figures of the chatter summary that are per motor, in the order they are printed.
+CHATTER_PARTS = ("mean_abs_dv", "p99_abs_dv", "max_abs_dv", "large_step_fraction", "hf_rms")
+
+
 def chatter_summary(t: ArrayLike, voltages: ArrayLike, names: tuple[str, ...],
                     windows: list[tuple[float, float]] | None = None,
-                    cutoff_hz: float = 25.0) -> dict[str, Any]:
+                    cutoff_hz: float = 25.0, step_threshold: float = 0.5) -> dict[str, Any]:
     """Command chatter: how much the motor commands shake, per motor.
 
     The one definition of the figure (docs/chatter.md), used by ``rotor_sim``,
-    ``rig``, ``bag_review`` and the benchmarks.
+    ``rig``, ``bag_review`` and the benchmarks. The figures are taken twice:
+    over ``windows`` (the holding phases, at the top level) and over the whole
+    run (``whole_run``), since a command can be calm while the rig holds still
+    and swing full range while it recovers from a knock.
 
     Parameters
     ----------
@@ -122,26 +129,43 @@ def chatter_summary(t: ArrayLike, voltages: ArrayLike, names: tuple[str, ...],
         default: the whole run.
     cutoff_hz : float
         The spectrum above this frequency is chatter [Hz].
+    step_threshold : float
+        A step ``|V(k) - V(k-1)|`` above this is a large step [V].
 
     Returns
     -------
     dict
-        ``mean_abs_dv``: per motor, the mean of ``|V(k) - V(k-1)|`` over pairs
-        of consecutive samples both inside a window [V per sample];
-        ``hf_rms``: per motor, the RMS of the command's content above
-        ``cutoff_hz`` [V]: each window's samples less their least-squares line,
-        through a DFT, the power of the bins above the cutoff (Parseval), pooled
-        over the windows by sample count (windows shorter than 4 periods of
-        the cutoff are left out of it); ``None`` where no sample qualifies.
-        Also ``windows``, ``samples`` (inside them) and ``cutoff_hz``.
+        Per motor, over the pairs of consecutive samples both inside a window:
+        ``mean_abs_dv``, the mean of ``|V(k) - V(k-1)|`` [V per sample];
+        ``p99_abs_dv``, its 99th percentile [V] (linear interpolation between
+        order statistics); ``max_abs_dv``, its largest value [V];
+        ``large_step_fraction``, the share of the steps above ``step_threshold``
+        [-]; ``hf_rms``, the RMS of the command's content above ``cutoff_hz``
+        [V]: each window's samples less their least-squares line, through a
+        DFT, the power of the bins above the cutoff (Parseval), pooled over the
+        windows by sample count (windows shorter than 4 periods of the cutoff
+        are left out of it); ``None`` where no sample qualifies. Also
+        ``windows``, ``samples`` (inside them), ``cutoff_hz``,
+        ``step_threshold``, and ``whole_run``: the same five per-motor figures
+        and ``samples`` over the whole run.
     """
     t = np.asarray(t, dtype=float)
     v = np.asarray(voltages, dtype=float).reshape(len(t), -1)
-    spans = [(float(t[0]), float(t[-1]) + 1.0)] if windows is None and len(t) else \
-        [(float(a), float(b)) for a, b in (windows or [])]
+    whole = [(float(t[0]), float(t[-1]) + 1.0)] if len(t) else []
+    spans = whole if windows is None else [(float(a), float(b)) for a, b in windows]
+    held = _chatter_over(t, v, names, spans, cutoff_hz, step_threshold)
+    run = _chatter_over(t, v, names, whole, cutoff_hz, step_threshold)
+    return {"windows": [[a, b] for a, b in spans], "samples": held.pop("samples"),
+            "cutoff_hz": cutoff_hz, "step_threshold": step_threshold, **held,
+            "whole_run": run}
+
+
+def _chatter_over(t: np.ndarray, v: np.ndarray, names: tuple[str, ...],
+                  spans: list[tuple[float, float]], cutoff_hz: float,
+                  step_threshold: float) -> dict[str, Any]:
+    """:func:`chatter_summary`'s per-motor figures (and ``samples``) over ``spans``."""
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    dv_sum = np.zeros(v.shape[1])
-    pairs = 0
+    steps: list[np.ndarray] = []
     power = np.zeros(v.shape[1])
     counted = 0
     inside_total = 0
@@ -151,8 +175,7 @@ def chatter_summary(t: ArrayLike, voltages: ArrayLike, names: tuple[str, ...],
         if idx.size < 2:
             continue
         seg = v[idx]
-        dv_sum += np.sum(np.abs(np.diff(seg, axis=0)), axis=0)
-        pairs += idx.size - 1
+        steps.append(np.abs(np.diff(seg, axis=0)))
         if dt <= 0 or idx.size * dt < 4.0 / cutoff_hz:
             continue
         x = np.arange(idx.size, dtype=float)
@@ -165,14 +188,19 @@ def chatter_summary(t: ArrayLike, voltages: ArrayLike, names: tuple[str, ...],
         high = freq > cutoff_hz
         power += np.sum(weight[high, None] * np.abs(spec_[high]) ** 2, axis=0) / idx.size
         counted += idx.size
+    dv = np.concatenate(steps) if steps else np.zeros((0, v.shape[1]))
 
-    def per_motor(values: np.ndarray, n: int) -> dict[str, float | None]:
-        return {name: (float(values[i] / n) if n else None) for i, name in enumerate(names)}
+    def per_motor(fn: Any) -> dict[str, float | None]:
+        return {name: (float(fn(dv[:, i])) if len(dv) else None)
+                for i, name in enumerate(names)}
 
-    hf = per_motor(power, counted)
-    return {"windows": [[a, b] for a, b in spans], "samples": inside_total,
-            "cutoff_hz": cutoff_hz, "mean_abs_dv": per_motor(dv_sum, pairs),
-            "hf_rms": {k: (None if x is None else float(np.sqrt(x))) for k, x in hf.items()}}
+    return {"samples": inside_total,
+            "mean_abs_dv": per_motor(np.mean),
+            "p99_abs_dv": per_motor(lambda x: np.percentile(x, 99.0)),
+            "max_abs_dv": per_motor(np.max),
+            "large_step_fraction": per_motor(lambda x: np.mean(x > step_threshold)),
+            "hf_rms": {name: (float(np.sqrt(power[i] / counted)) if counted else None)
+                       for i, name in enumerate(names)}}
 
 
 def holding_windows(t: ArrayLike, events: list[tuple[float, float | None]]

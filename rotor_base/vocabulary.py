@@ -91,11 +91,14 @@ FIGURES: tuple[Figure, ...] = (
            "its guards (cos(theta) or total thrust near 0), whole run.", scale=100.0,
            fmt=".1f"),
     Figure("chatter", "command chatter", "V", "chatter",
-           "How much the motor commands shake, per motor (docs/chatter.md): `mean_abs_dv`, "
-           "the mean |V(k) - V(k-1)| over consecutive samples [V per sample], and `hf_rms`, "
-           "the RMS of the command above `cutoff_hz` (25 Hz) [V], both over the holding "
-           "phases (TRMS: before the event and from settling on; helicopter: the whole "
-           "run). `rotor_base.metrics.chatter_summary`."),
+           "How much the motor commands shake, per motor (docs/chatter.md), from the steps "
+           "|V(k) - V(k-1)| between consecutive samples: `mean_abs_dv`, their mean [V per "
+           "sample]; `p99_abs_dv` and `max_abs_dv`, their 99th percentile and largest "
+           "[V]; `large_step_fraction`, the share of the steps above `step_threshold` "
+           "(0.5 V) [-, printed in %]; and `hf_rms`, the RMS of the command above "
+           "`cutoff_hz` (25 Hz) [V]. Taken over the holding phases (TRMS: before the event "
+           "and from settling on; helicopter: the whole run) and, under `whole_run`, over "
+           "the whole run, transients included. `rotor_base.metrics.chatter_summary`."),
     Figure("recording_span", "recording span", "s", "",
            "A bag: time from the first to the last message the recorder received "
            "(receive times, wall clock), start-up and shutdown of the graph included. In "
@@ -153,20 +156,34 @@ def figure_text(key: str, value: Any) -> str:
     return f"{value_text(fig, value)}{unit}"
 
 
-def chatter_text(c: Mapping[str, Any]) -> str:
-    """The chatter figure as printed: mean |dV| and the RMS above the cutoff, per motor."""
-    def per(key: str) -> str:
-        return ", ".join(f"{m} {'-' if v is None else f'{v:.4f}'} V"
-                         for m, v in c[key].items())
-    return (f"mean |dV| per sample {per('mean_abs_dv')}; rms above {c['cutoff_hz']:g} Hz "
-            f"{per('hf_rms')} ({c['samples']} samples)")
+def chatter_text(c: Mapping[str, Any]) -> list[str]:
+    """The chatter figure as printed: per motor, mean, p99 and max |dV|, the share of
+    steps above the threshold and the RMS above the cutoff; one text for the holding
+    phases and (when the summary has it) one for the whole run."""
+    def part(scope: str, figs: Mapping[str, Any]) -> str:
+        out = []
+        for m in figs["mean_abs_dv"]:
+            mean, p99, top = (figs[k][m] for k in ("mean_abs_dv", "p99_abs_dv", "max_abs_dv"))
+            share, hf = figs["large_step_fraction"][m], figs["hf_rms"][m]
+            if mean is None:
+                out.append(f"{m} -")
+                continue
+            out.append(f"{m} {mean:.4f}/{p99:.3f}/{top:.3f} V, {100 * share:.1f} % > "
+                       f"{c['step_threshold']:g} V, hf {'-' if hf is None else f'{hf:.4f}'} V")
+        return f"{scope} ({figs['samples']} samples): " + "; ".join(out)
+    lines = [part("holding", c) + f"  (|dV| mean/p99/max per sample; share of steps > "
+             f"{c['step_threshold']:g} V; rms above {c['cutoff_hz']:g} Hz)"]
+    if c.get("whole_run") is not None:
+        lines.append(part("whole run", c["whole_run"]))
+    return lines
 
 
 def format_figures(summary: Mapping[str, Any], keys: Iterable[str] | None = None,
                    indent: str = "  ") -> list[str]:
     """The printed lines of a run's figures, in the table's order, one per figure.
 
-    ``settling_time`` is written with its band and event; a run that ends
+    ``settling_time`` is written with its band and event; ``chatter`` takes two
+    lines (the holding phases, the whole run); a run that ends
     before its event (no sample after ``event_time``) says so instead of
     printing empty figures.
     """
@@ -187,7 +204,10 @@ def format_figures(summary: Mapping[str, Any], keys: Iterable[str] | None = None
             text += (f" (|error| <= {summary.get('band', 0.02):g} rad from t = "
                      f"{summary.get('event_time', 0.0):g} s)")
         elif key == "chatter":
-            text = chatter_text(value)
+            first, *more = chatter_text(value)
+            lines.append(f"{indent}{BY_KEY[key].label + ':':30s} {first}")
+            lines += [f"{indent}{'':30s} {m}" for m in more]
+            continue
         elif BY_KEY[key].per == "output" and summary.get("event_in_run") is False \
                 and key in ("rms_error", "peak_error"):
             continue

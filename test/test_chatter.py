@@ -67,6 +67,29 @@ def test_windows_select_the_samples_and_alternation_is_twice_its_amplitude() -> 
     assert empty["hf_rms"]["m"] is None
 
 
+def test_step_figures_count_the_large_steps_and_cover_the_whole_run() -> None:
+    """p99, max and the share above 0.5 V (issue 27), over the windows and the whole run."""
+    t = np.arange(1000) * TS
+    v = np.where(np.arange(1000) % 2, 0.1, -0.1)[:, None].copy()
+    v[t >= 1.0] = 0.0
+    v[700:] += np.where(np.arange(300) % 2, 1.0, -1.0)[:, None]   # full swing, 1.4-2 s
+    c = chatter_summary(t, v, ("m",), [(0.0, 1.0)])
+    assert_allclose([c["p99_abs_dv"]["m"], c["max_abs_dv"]["m"]], [0.2, 0.2], rtol=1e-12)
+    assert c["large_step_fraction"]["m"] == 0.0
+    assert c["step_threshold"] == 0.5
+    run = c["whole_run"]
+    assert run["samples"] == 1000
+    steps = np.abs(np.diff(v[:, 0]))
+    assert_allclose(run["mean_abs_dv"]["m"], np.mean(steps), rtol=1e-12)
+    assert_allclose(run["p99_abs_dv"]["m"], np.percentile(steps, 99), rtol=1e-12)
+    assert run["max_abs_dv"]["m"] == pytest.approx(2.0)
+    assert run["large_step_fraction"]["m"] == pytest.approx(300 / 999)
+    # Without windows the holding figures are the whole run's.
+    whole = chatter_summary(t, v, ("m",))
+    for key in ("mean_abs_dv", "p99_abs_dv", "max_abs_dv", "large_step_fraction", "hf_rms"):
+        assert whole[key] == whole["whole_run"][key], key
+
+
 @pytest.mark.parametrize(("events", "expected"), [
     ([(2.0, 3.0)], [(0.0, 2.0), (5.0, 11.0)]),
     ([(2.0, None)], [(0.0, 2.0)]),
