@@ -21,6 +21,12 @@ For each rig and each estimator candidate (docs/chatter.md), offline
 ``--quick`` runs only the default and the paper configurations; ``--rig``
 only one rig's candidates; ``--seeds N`` adds, per TRMS candidate, the mean
 settling and the largest mean |dV| over seeds ``seed .. seed + N - 1``.
+
+``--transient`` prints issue 27's table instead: for the paper's, the previous
+and the default TRMS configuration (and any ``--set NAME=VALUE`` candidate), on
+``pitch_disturbance``, ``yaw_disturbance``, ``from_rest`` and ``start_offset``
+over seeds 0-7, the whole-run chatter per motor (mean, p99, max |dV|, share
+of steps above 0.5 V), settling and peak error.
 """
 
 from __future__ import annotations
@@ -62,6 +68,17 @@ HELI_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "differentiator 10 rad/s": ("mfc_paper.yaml", {"differentiator_alpha": 10.0}),
 }
 QUICK = ("paper", "default")
+# Issue 27: the command while the beam recovers. Each candidate's overrides are on
+# config/tsmc.yaml (all new knobs explicit, so "before" stays what it was).
+BEFORE_27 = {"estimator.yaw_alpha": 120.0, "command.lowpass_hz": 0.0,
+             "command.rate_limit": 0.0}
+TRANSIENT_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
+    "paper (differentiator 100 rad/s)": ("tsmc_paper.yaml", {}),
+    "before (issue 16's default)": ("tsmc.yaml", BEFORE_27),
+    "default": ("tsmc.yaml", {}),
+}
+TRANSIENT_SCENARIOS = ("pitch_disturbance", "yaw_disturbance", "from_rest", "start_offset")
+TRANSIENT_GOAL = "p99 <= 0.3 V, <= 0.5 % > 0.5 V, knock settling <= 3.3 s, peak <= 1.1 x before"
 TRMS_FAULTS = {"faults.encoder_glitch": [7.0, 7.2, 0, 0.01],
                "faults.tacho_noise": [8.0, 9.0, 5.0],
                "faults.sensor_delay": [10.0, 11.0, 0.01]}
@@ -117,6 +134,53 @@ def trms_seeds(name: str, cfg: str, over: dict[str, Any], seeds: range) -> dict[
             "rig": "trms", "candidate": name, "scenario": "seeds", "seeds": list(seeds), **fig}
 
 
+def transient_rows(name: str, cfg: str, over: dict[str, Any], seeds: range
+                   ) -> list[dict[str, Any]]:
+    """Issue 27's table for one candidate: per scenario of :data:`TRANSIENT_SCENARIOS`
+    and motor, the whole-run chatter over ``seeds`` (mean |dV|: mean over the seeds;
+    p99, max |dV| and the share of steps above 0.5 V: the worst seed), the settling
+    (mean and worst) and the peak error per output (worst), and the holding-phase
+    mean |dV| (worst seed)."""
+    rows = []
+    for scenario in TRANSIENT_SCENARIOS:
+        runs = [trms_run(cfg, over, scenario, {}, s) for s in seeds]
+        motors: dict[str, dict[str, float]] = {}
+        for m in ("main", "tail"):
+            whole = [r["chatter"]["whole_run"] for r in runs]
+            motors[m] = {
+                "mean_abs_dv": sum(w["mean_abs_dv"][m] for w in whole) / len(whole),
+                "p99_abs_dv": max(w["p99_abs_dv"][m] for w in whole),
+                "max_abs_dv": max(w["max_abs_dv"][m] for w in whole),
+                "large_step_fraction": max(w["large_step_fraction"][m] for w in whole),
+                "holding_mean_abs_dv": max(r["chatter"]["mean_abs_dv"][m] or 0.0
+                                           for r in runs)}
+        settle = [r["settling_time"] for r in runs]
+        known = [x for x in settle if x is not None]
+        peak = {o: max(r["peak_error"][o] for r in runs) for o in ("pitch", "yaw")}
+        fig = {"settling_mean": sum(known) / len(known) if known else None,
+               "settling_max": None if None in settle else max(known),
+               "not_settled": settle.count(None), "peak_error": peak}
+        text = "; ".join(f"{m} {v['mean_abs_dv']:.3f}/{v['p99_abs_dv']:.2f}/"
+                         f"{v['max_abs_dv']:.2f} V {100 * v['large_step_fraction']:.1f} % "
+                         f"hold {v['holding_mean_abs_dv']:.3f}" for m, v in motors.items())
+        smax = fig["settling_max"]
+        text += (f"; settle {fig['settling_mean'] or float('nan'):.3f}/"
+                 f"{'-' if smax is None else f'{smax:.3f}'} s"
+                 + (f" ({fig['not_settled']} not settled)" if fig["not_settled"] else "")
+                 + f"; peak {peak['pitch']:.3f}/{peak['yaw']:.3f} rad")
+        rows.append({"figure": f"trms {scenario:17s} {name}", "value": text, "rig": "trms",
+                     "candidate": name, "scenario": scenario, "seeds": list(seeds),
+                     "motors": motors, **fig})
+    return rows
+
+
+def _value(text: str) -> Any:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
@@ -126,8 +190,29 @@ def main() -> None:
                     help="TRMS: also the mean settling and largest mean |dV| over N seeds")
     ap.add_argument("--rig", choices=("trms", "heli3dof"), default=None,
                     help="only this rig's candidates (default: both)")
+    ap.add_argument("--transient", action="store_true",
+                    help="issue 27's table instead: whole-run chatter, settling and peak "
+                    "error on the four TRMS scenarios over --seeds (default 8) seeds")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="with --transient: also a candidate config/tsmc.yaml with these "
+                    "overrides (repeatable)")
+    ap.add_argument("--only-set", action="store_true",
+                    help="with --transient: only the --set candidate")
     args = ap.parse_args()
     rows: list[dict[str, Any]] = []
+    if args.transient:
+        seeds = range(args.seed, args.seed + (args.seeds or 8))
+        cands = {} if args.only_set else dict(TRANSIENT_CANDIDATES)
+        if args.set:
+            over = {k: _value(v) for k, v in (a.split("=", 1) for a in args.set)}
+            cands[" ".join(args.set)] = ("tsmc.yaml", over)
+        for name, (cfg, over) in cands.items():
+            rows += transient_rows(name, cfg, over, seeds)
+        emit(f"chatter in transients, seeds {seeds.start}-{seeds.stop - 1} (per motor: "
+             "whole-run mean/p99/max |dV| [V], share of steps > 0.5 V, holding mean |dV|; "
+             f"settling mean/worst; peak error pitch/yaw; goal {TRANSIENT_GOAL})", rows,
+             args.json)
+        return
 
     def keep(name: str) -> bool:
         return not args.quick or name.startswith(QUICK)

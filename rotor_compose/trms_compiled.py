@@ -25,7 +25,7 @@ from rotor_base.estimators import LowPass, lowpass_k
 from rotor_base.jit import njit
 from rotor_base.stamps import time_seconds_k
 from rotor_control.tsmc.controller import TsmcController
-from rotor_control.tsmc.kernels import inversion_voltage_k, tsmc_torque_k
+from rotor_control.tsmc.kernels import inversion_voltage_k, shape_command_k, tsmc_torque_k
 from rotor_plant.sensing import quantise
 from rotor_plant.trms.kernels import advance_k
 from rotor_plant.trms.rig import TrmsRig
@@ -44,7 +44,8 @@ def _loop(k: Array, mot: Array, pp: Array, py: Array, cable: float, yaw0: float,
           x: Array, vlim: Array, ts: float, max_step: float, stop_after: float,
           zero: Array, qenc: Array, tacho_gain: Array, noise: Array,
           T: Array, CA3: Array, CA2B: Array, gains: Array, x_star: Array, tau_star: Array,
-          offsets: Array, alpha: Array, inv: Array, ilim: Array, tach_tau: float) -> Array:
+          offsets: Array, alpha: Array, inv: Array, ilim: Array, tach_tau: float,
+          shaping: Array) -> Array:
     n_max = noise.shape[0]
     rows = np.empty((n_max, 10))
     z = np.empty(6)
@@ -56,6 +57,7 @@ def _loop(k: Array, mot: Array, pp: Array, py: Array, cable: float, yaw0: float,
     t_last = 0.0
     volt = np.zeros(2)
     wf = np.zeros(2)        # the tachometer low-pass (LowPass), when tach_tau > 0
+    sh0 = sh1 = 0.0         # the shaped commands of the last sample (command shaping)
     w_in = np.zeros(2)
     n = 0
     while n < n_max:
@@ -72,6 +74,7 @@ def _loop(k: Array, mot: Array, pp: Array, py: Array, cable: float, yaw0: float,
         differentiate_k(y[0:1], u_prev[0:1], ang[0:1], alpha[0], t - t_last, n > 0)
         differentiate_k(y[1:2], u_prev[1:2], ang[1:2], alpha[1], t - t_last, n > 0)
         wc0, wc1 = wm, wr
+        dt = t - t_last
         if tach_tau > 0:
             w_in[0], w_in[1] = wm, wr
             if n == 0:
@@ -90,9 +93,16 @@ def _loop(k: Array, mot: Array, pp: Array, py: Array, cable: float, yaw0: float,
         raw1 = inversion_voltage_k(inv[4], inv[5], inv[6], inv[7], tau1, wc1)
         c0 = min(max(raw0, -ilim[0]), ilim[0])
         c1 = min(max(raw1, -ilim[1]), ilim[1])
+        if shaping[0] > 0 or shaping[1] > 0:
+            # The command shaping (TsmcController.step): from the last shaped voltages.
+            if n == 0:
+                sh0, sh1 = raw0, raw1
+            c0 = shape_command_k(sh0, raw0, dt, shaping[0], shaping[1], ilim[0])
+            c1 = shape_command_k(sh1, raw1, dt, shaping[0], shaping[1], ilim[1])
+            sh0, sh1 = c0, c1
         rows[n, 0], rows[n, 1], rows[n, 2], rows[n, 3], rows[n, 4] = t, pitch, yaw, wm, wr
         rows[n, 5], rows[n, 6], rows[n, 7], rows[n, 8] = c0, c1, xi[0], xi[3]
-        rows[n, 9] = 1.0 if (c0 != raw0 or c1 != raw1) else 0.0
+        rows[n, 9] = 1.0 if (abs(raw0) > ilim[0] or abs(raw1) > ilim[1]) else 0.0
         n += 1
         # The plant takes the command (clamped to its motors' range) ...
         volt[0] = min(max(c0, -vlim[0]), vlim[0])
@@ -134,4 +144,5 @@ def run_closed_loop_fast(setup: Any) -> Array:
                                       p.estimator.yaw_alpha or p.differentiator_alpha]),
                             inv, np.array([p.motor_main.voltage_limit,
                                            p.motor_tail.voltage_limit]),
-                            LowPass(p.estimator.tacho_cutoff, 2).tau))
+                            LowPass(p.estimator.tacho_cutoff, 2).tau,
+                            np.array([p.command.tau, p.command.rate_limit])))

@@ -25,7 +25,7 @@ from rotor_compose.scenarios import load_scenarios, pick
 from rotor_control.mfc.controller import MfcController, MfcParams
 from rotor_control.tsmc.controller import TsmcController, TsmcParams
 from rotor_control.tsmc.design import finite_time_input, signed_power
-from rotor_control.tsmc.kernels import layered_power_k
+from rotor_control.tsmc.kernels import layered_power_k, shape_command_k
 
 TS = 0.002
 
@@ -270,6 +270,17 @@ def test_layered_law_reaches_the_stated_neighbourhood_in_the_exact_laws_time(x0)
     t_exact, t_layer = last_outside(0.0), last_outside(rho)
     assert 0.3 < t_exact < 5.0
     assert t_layer <= 1.02 * t_exact
+
+
+def test_command_shaping_is_a_low_pass_and_a_rate_limit_within_the_limits() -> None:
+    tau = 1.0 / (2 * math.pi * 20.0)
+    a = math.exp(-TS / tau)
+    assert shape_command_k(1.0, 2.0, TS, tau, 0.0, 2.5) == pytest.approx(a + (1 - a) * 2.0)
+    assert shape_command_k(1.0, 2.0, TS, 0.0, 100.0, 2.5) == pytest.approx(1.2)
+    assert shape_command_k(1.0, -2.0, TS, 0.0, 100.0, 2.5) == pytest.approx(0.8)
+    assert shape_command_k(2.4, 9.0, TS, 0.0, 100.0, 2.5) == 2.5
+    assert shape_command_k(0.3, -9.0, TS, 0.0, 0.0, 2.5) == -2.5    # off: the clamp alone
+    assert shape_command_k(0.3, 1.0, 0.0, tau, 100.0, 2.5) == 0.3   # no time, no change
 
 
 # ------------------------------------------------------------- the closed loops

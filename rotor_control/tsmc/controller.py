@@ -21,7 +21,7 @@ from rotor_base.paramspec import spec
 from rotor_base.protocols import Sample
 from rotor_control.tsmc.design import TsmcGains, design_tsmc, tsmc_input
 from rotor_control.tsmc.estimator import TsmcEstimator, TsmcEstimatorParams
-from rotor_control.tsmc.kernels import inversion_voltage_k
+from rotor_control.tsmc.kernels import inversion_voltage_k, shape_command_k
 
 Array = NDArray[np.float64]
 
@@ -64,6 +64,26 @@ class InversionMotor:
 
 
 @dataclass(frozen=True)
+class CommandShaping:
+    """Shaping of the law's voltage before it is sent (docs/chatter.md); off by default."""
+
+    lowpass_hz: float = spec(0.0, "first-order low-pass corner of the motor commands [Hz], "
+                             "0 = off", low=0.0, high=250.0)
+    rate_limit: float = spec(0.0, "largest rate of change of a motor command [V/s] (0.3 V "
+                             "per 2 ms sample is 150 V/s), 0 = off", low=0.0, high=1e5)
+
+    @property
+    def active(self) -> bool:
+        """Whether any shaping is on."""
+        return self.lowpass_hz > 0 or self.rate_limit > 0
+
+    @property
+    def tau(self) -> float:
+        """Time constant of the low-pass [s] (0: off)."""
+        return 1.0 / (2 * math.pi * self.lowpass_hz) if self.lowpass_hz > 0 else 0.0
+
+
+@dataclass(frozen=True)
 class TsmcParams:
     """Everything the TSMC controller is configured with."""
 
@@ -83,6 +103,7 @@ class TsmcParams:
                                        "the yaw rate's too unless estimator.yaw_alpha > 0",
                                        positive=True)
     estimator: TsmcEstimatorParams = field(default_factory=TsmcEstimatorParams)
+    command: CommandShaping = field(default_factory=CommandShaping)
     hold_time: float = spec(0.05, "after a bad or missing sample, hold the last command this "
                             "long before going to 0 V [s]", low=0.0, high=10.0)
     # Identification experiments only (docs/calibration.md); off by default.
@@ -143,6 +164,8 @@ class TsmcController:
         self.t_last: float | None = None
         self.t_good: float | None = None
         self.last = TsmcOutput((0.0, 0.0), (0.0, 0.0), np.zeros(6), False, "safe")
+        # The shaped voltages of the last sample (command shaping on), None before the first.
+        self.shaped: tuple[float, float] | None = None
 
     def _new_estimator(self) -> TsmcEstimator:
         """The state estimator, at its start (no sample seen)."""
@@ -187,6 +210,17 @@ class TsmcController:
         wm, wr = float(w[0]), float(w[1])
         self.w_last = (wm, wr)
         raw = (p.motor_main.voltage(float(tau[0]), wm), p.motor_tail.voltage(float(tau[1]), wr))
+        lm, lt = p.motor_main.voltage_limit, p.motor_tail.voltage_limit
+        law_saturated = False
+        if p.command.active and all(math.isfinite(r) for r in raw):
+            # The law's voltage through the low-pass / rate limit, from what was sent
+            # last: the rig sees the shaped command (docs/chatter.md).
+            law_saturated = abs(raw[0]) > lm or abs(raw[1]) > lt
+            c = p.command
+            prev = self.shaped if self.shaped is not None else raw
+            raw = (shape_command_k(prev[0], raw[0], dt, c.tau, c.rate_limit, lm),
+                   shape_command_k(prev[1], raw[1], dt, c.tau, c.rate_limit, lt))
+            self.shaped = raw
         if self.excitation.active:
             # The test signal goes on the voltage, before the clamp: the rig never
             # sees more than the limits, and the law answers it from the next sample.
@@ -199,13 +233,14 @@ class TsmcController:
             # start it afresh, or its filters would carry the absurd value on.
             self.estimator = self._new_estimator()
             self.t_last = None
+            self.shaped = None
             return self.bad_sample(t)
-        lm, lt = p.motor_main.voltage_limit, p.motor_tail.voltage_limit
         volt = (min(max(raw[0], -lm), lm), min(max(raw[1], -lt), lt))
         self.v_applied = np.array([p.motor_main.torque(volt[0], wm),
                                    p.motor_tail.torque(volt[1], wr)]) - self.tau_star
         self.t_good = t
-        self.last = TsmcOutput(volt, (float(tau[0]), float(tau[1])), xi, volt != raw, "ok")
+        self.last = TsmcOutput(volt, (float(tau[0]), float(tau[1])), xi,
+                               law_saturated or volt != raw, "ok")
         return self.last
 
     def bad_sample(self, t: float) -> TsmcOutput:
@@ -218,6 +253,8 @@ class TsmcController:
         # 0 V from here on: what the motors do now (the estimator's input), at the
         # last speeds the inversion used.
         p = self.params
+        if self.shaped is not None:
+            self.shaped = (0.0, 0.0)          # the shaping goes on from what the motors get
         self.v_applied = np.array([p.motor_main.torque(0.0, self.w_last[0]),
                                    p.motor_tail.torque(0.0, self.w_last[1])]) - self.tau_star
         return TsmcOutput((0.0, 0.0), (0.0, 0.0), self.last.xi, False, "safe")

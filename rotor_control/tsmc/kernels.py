@@ -9,6 +9,8 @@ in compiled and plain code.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -67,3 +69,25 @@ def inversion_voltage_k(resistance: float, k_t: float, k_e: float, gain: float, 
     both call it, so they give the same voltage to the last bit.
     """
     return (resistance * tau / k_t + k_e * omega) / gain
+
+
+@njit
+def shape_command_k(prev: float, raw: float, dt: float, tau: float, rate: float,
+                    limit: float) -> float:
+    """The law's voltage ``raw`` [V] after the command shaping, clamped to +-``limit``.
+
+    ``prev`` is the shaped voltage of the previous sample [V], ``dt`` the time
+    since it [s]; ``tau`` > 0: a first-order low-pass of time constant ``tau``
+    [s] (exact for ``raw`` held over ``dt``); ``rate`` > 0: then at most
+    ``rate dt`` from ``prev`` [V/s]. ``tau = rate = 0``: ``raw`` clamped, as
+    without shaping. :class:`rotor_control.tsmc.controller.TsmcController` and
+    the compiled loop both call it.
+    """
+    out = raw
+    if tau > 0.0:
+        a = math.exp(-dt / tau)
+        out = a * prev + (1.0 - a) * raw
+    if rate > 0.0:
+        step = rate * dt
+        out = min(max(out, prev - step), prev + step)
+    return min(max(out, -limit), limit)
