@@ -42,21 +42,30 @@ from rotor_compose import heli_loop, trms_loop
 from rotor_compose.analysis import default_config
 from rotor_compose.scenarios import load_scenarios, pick
 
+# Issue 27: the command while the beam recovers. Each candidate's overrides are on
+# config/tsmc.yaml (all new knobs explicit, so "before" stays what it was).
+BEFORE_27 = {"estimator.yaw_alpha": 120.0, "command.lowpass_hz": 0.0,
+             "command.rate_limit": 0.0}
+# Issue 16's candidates: on config/tsmc.yaml as it was then (BEFORE_27).
 TRMS_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "paper (differentiator 100 rad/s)": ("tsmc_paper.yaml", {}),
-    "default (diff 60/120 + tacho 25 Hz + layer 0.02)": ("tsmc.yaml", {}),
-    "diff 100 + tacho 10 Hz + layer 0.02 (before)": ("tsmc.yaml", {
+    "default (diff 60/150 + tacho 25 Hz + layer 0.02 + command 7 Hz, 150 V/s)": (
+        "tsmc.yaml", {}),
+    "issue 16 default (diff 60/120 + tacho 25 Hz + layer 0.02)": ("tsmc.yaml", BEFORE_27),
+    "diff 100 + tacho 10 Hz + layer 0.02 (before)": ("tsmc.yaml", {**BEFORE_27,
         "differentiator_alpha": 100.0, "estimator.yaw_alpha": 0.0,
         "estimator.tacho_cutoff": 10.0}),
-    "diff 100 + tacho 25 Hz + layer 0.02": ("tsmc.yaml", {
+    "diff 100 + tacho 25 Hz + layer 0.02": ("tsmc.yaml", {**BEFORE_27,
         "differentiator_alpha": 100.0, "estimator.yaw_alpha": 0.0}),
-    "diff 60/120 + tacho 25 Hz, no layer": ("tsmc.yaml", {"gains.boundary_layer": 0.0}),
-    "diff 60/120 + layer 0.02 only": ("tsmc.yaml", {"estimator.tacho_cutoff": 0.0}),
-    "levant L=50 + tacho 10 Hz + layer 0.02": ("tsmc.yaml", {"estimator.kind": "levant",
-                                                            "estimator.tacho_cutoff": 10.0}),
-    "kalman + layer 0.001": ("tsmc.yaml", {"estimator.kind": "kalman",
+    "diff 60/120 + tacho 25 Hz, no layer": ("tsmc.yaml", {**BEFORE_27,
+                                                         "gains.boundary_layer": 0.0}),
+    "diff 60/120 + layer 0.02 only": ("tsmc.yaml", {**BEFORE_27,
+                                                          "estimator.tacho_cutoff": 0.0}),
+    "levant L=50 + tacho 10 Hz + layer 0.02": ("tsmc.yaml", {
+        **BEFORE_27, "estimator.kind": "levant", "estimator.tacho_cutoff": 10.0}),
+    "kalman + layer 0.001": ("tsmc.yaml", {**BEFORE_27, "estimator.kind": "kalman",
                                            "gains.boundary_layer": 0.001}),
-    "kalman, no layer": ("tsmc.yaml", {"estimator.kind": "kalman",
+    "kalman, no layer": ("tsmc.yaml", {**BEFORE_27, "estimator.kind": "kalman",
                                        "gains.boundary_layer": 0.0}),
 }
 HELI_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
@@ -68,13 +77,18 @@ HELI_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "differentiator 10 rad/s": ("mfc_paper.yaml", {"differentiator_alpha": 10.0}),
 }
 QUICK = ("paper", "default")
-# Issue 27: the command while the beam recovers. Each candidate's overrides are on
-# config/tsmc.yaml (all new knobs explicit, so "before" stays what it was).
-BEFORE_27 = {"estimator.yaw_alpha": 120.0, "command.lowpass_hz": 0.0,
-             "command.rate_limit": 0.0}
 TRANSIENT_CANDIDATES: dict[str, tuple[str, dict[str, Any]]] = {
     "paper (differentiator 100 rad/s)": ("tsmc_paper.yaml", {}),
     "before (issue 16's default)": ("tsmc.yaml", BEFORE_27),
+    "rate limit 150 V/s alone": ("tsmc.yaml", {**BEFORE_27, "command.rate_limit": 150.0}),
+    "low-pass 10 Hz alone": ("tsmc.yaml", {**BEFORE_27, "command.lowpass_hz": 10.0}),
+    "low-pass 7 Hz alone": ("tsmc.yaml", {**BEFORE_27, "command.lowpass_hz": 7.0}),
+    "layer 0.03, no shaping": ("tsmc.yaml", {**BEFORE_27, "gains.boundary_layer": 0.03}),
+    "diff 30/60, no shaping": ("tsmc.yaml", {**BEFORE_27, "differentiator_alpha": 30.0,
+                                            "estimator.yaw_alpha": 60.0}),
+    "low-pass 7 Hz + yaw filter 150 rad/s": ("tsmc.yaml", {"command.rate_limit": 0.0}),
+    "kalman + layer 0.001, no shaping": ("tsmc.yaml", {**BEFORE_27, "estimator.kind": "kalman",
+                                                       "gains.boundary_layer": 0.001}),
     "default": ("tsmc.yaml", {}),
 }
 TRANSIENT_SCENARIOS = ("pitch_disturbance", "yaw_disturbance", "from_rest", "start_offset")

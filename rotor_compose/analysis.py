@@ -129,13 +129,23 @@ def tsmc_config(params: TrmsRigParams, result: dict[str, Any], paper: bool = Fal
         flag, bl, cutoff, alpha, yaw_alpha = " --paper", 0.0, 0.0, 100.0, 0.0
         choice = ("# The paper's law (8) and rate filter exactly (docs/chatter.md);\n"
                   "# config/tsmc.yaml is the engineered one, for running a rig.\n")
+        # No command shaping: the paper's file stays what it was, the shaping's
+        # defaults are off.
+        command = ""
     else:
         # Chosen by measurement (benchmarks/chatter.py, docs/chatter.md): the yaw
-        # channel settles on its rate filter's lag, the pitch channel on noise.
-        flag, bl, cutoff, alpha, yaw_alpha = "", 0.02, 25.0, 60.0, 120.0
+        # channel settles on its rate filter's lag, the pitch channel on noise; the
+        # command shaping takes out what the encoders' counts put into the rates
+        # while the beam moves (issue 27), and the yaw filter's bandwidth buys back
+        # the low-pass's lag.
+        flag, bl, cutoff, alpha, yaw_alpha = "", 0.02, 25.0, 60.0, 150.0
         choice = ("# Engineered estimation (docs/chatter.md): a rate filter per axis,\n"
-                  "# tachometers low-passed, a boundary layer on law (8);\n"
-                  "# config/tsmc_paper.yaml is the paper's.\n")
+                  "# tachometers low-passed, a boundary layer on law (8), the motor\n"
+                  "# commands low-passed and rate limited; config/tsmc_paper.yaml is the\n"
+                  "# paper's.\n")
+        command = ("    command:   # shaping of the law's voltages (docs/chatter.md)\n"
+                   "      lowpass_hz: 7.0   # first-order low-pass [Hz], 0: off\n"
+                   "      rate_limit: 150.0   # [V/s] (0.3 V per 2 ms sample), 0: off\n")
 
     def motor(m: Any) -> str:
         return (f"      resistance: {m.resistance!r}\n      k_t: {m.k_t!r}\n"
@@ -165,6 +175,7 @@ def tsmc_config(params: TrmsRigParams, result: dict[str, Any], paper: bool = Fal
         "      disturbance_std: 0.5\n"
         "      state_std: 0.01\n"
         "      speed_std: 0.1\n"
+        + command +
         "    hold_time: 0.05               # hold last command after a bad sample [s]\n"
         f"    pitch_offset: {result['rest_pitch']!r}   # rest pitch: encoders zeroed at rest\n"
         "    yaw_offset: 0.0\n"

@@ -8,7 +8,8 @@ sensor noise is the same generator's draws, taken in one block; the order of
 operations is the lock-step handshake's. A test holds the two paths to
 bit-identical trajectories. It covers fault-free runs whose watchdog cannot
 trip (commands every sample), with the filtered differentiator as the rate
-estimator (with or without the tachometer low-pass); anything else (faults,
+estimator (with or without the tachometer low-pass) and with or without the
+command shaping (low-pass, rate limit); anything else (faults,
 ``levant``, ``kalman``) takes the reference path.
 """
 

@@ -284,25 +284,70 @@ def test_command_shaping_is_a_low_pass_and_a_rate_limit_within_the_limits() -> N
 
 
 # ------------------------------------------------------------- the closed loops
-def _trms(config: str, scenario: str) -> dict:
+def _trms(config: str, scenario: str, seed: int = 0) -> dict:
     sc = pick(load_scenarios(CONFIG / "trms_scenarios.yaml"), scenario, None)
     setup = trms_loop.setup_run(load_ros_params(CONFIG / "trms.yaml", "trms_node"),
-                                load_ros_params(CONFIG / config, "tsmc_node"), sc, 0)
+                                load_ros_params(CONFIG / config, "tsmc_node"), sc, seed)
     return trms_loop.summarize(setup, trms_loop.run_closed_loop(setup))
 
 
 @pytest.mark.parametrize("scenario", ["pitch_disturbance", "yaw_disturbance"])
-def test_default_tsmc_config_does_not_shake_the_rig_and_settles_no_later(scenario: str
-                                                                        ) -> None:
+def test_default_tsmc_config_does_not_shake_the_rig_and_settles_in_time(scenario: str
+                                                                       ) -> None:
     """The paper's Fig. 2 and 3 scenarios, seed 0 (offline: deterministic): issue 16's goal
-    of 0.05 V/sample in the holding phases, settling no later than the paper's config."""
+    of 0.05 V/sample in the holding phases (the paper's config: above 0.2), settling
+    after the knock within issue 27's 3.3 s (the command shaping costs yaw settling
+    0.03 s against the paper's filter: docs/chatter.md)."""
     engineered, paper = _trms("tsmc.yaml", scenario), _trms("tsmc_paper.yaml", scenario)
     for motor in ("main", "tail"):
         assert engineered["chatter"]["mean_abs_dv"][motor] <= 0.05
         assert paper["chatter"]["mean_abs_dv"][motor] > 0.2
     assert paper["settling_time"] is not None
     assert engineered["settling_time"] is not None
-    assert engineered["settling_time"] <= paper["settling_time"]
+    assert engineered["settling_time"] <= 3.3
+
+
+# Issue 27: the worst peak error [rad] over seeds 0-7 of the default before the command
+# shaping (benchmarks/chatter.py --transient, "before"); from_rest and start_offset
+# start at their peak (the rest pitch, the 0.3 rad offset).
+PEAK_BEFORE = {"pitch_disturbance": 0.284, "yaw_disturbance": 0.224, "from_rest": 0.555,
+               "start_offset": 0.300}
+
+
+@pytest.mark.parametrize("scenario", list(PEAK_BEFORE))
+def test_default_tsmc_command_is_smooth_while_the_beam_recovers(scenario: str) -> None:
+    """Issue 27 over the whole run, transients included, offline (deterministic), on
+    three of the eight seeds benchmarks/chatter.py --transient covers: per motor p99
+    |dV| at most 0.3 V and at most 0.5 % of the steps above 0.5 V; settling after a knock
+    within 3.3 s; peak error at most 10 % above the default's before; and issue 16's
+    0.05 V/sample in the holding phases kept."""
+    for seed in (0, 3, 6):
+        s = _trms("tsmc.yaml", scenario, seed)
+        run = s["chatter"]["whole_run"]
+        for motor in ("main", "tail"):
+            assert run["p99_abs_dv"][motor] <= 0.3, (seed, motor, run)
+            assert run["large_step_fraction"][motor] <= 0.005, (seed, motor, run)
+            assert s["chatter"]["mean_abs_dv"][motor] <= 0.05, (seed, motor)
+        assert s["settling_time"] is not None
+        if scenario.endswith("_disturbance"):
+            assert s["settling_time"] <= 3.3, seed
+        assert max(s["peak_error"].values()) <= 1.1 * PEAK_BEFORE[scenario], seed
+
+
+def test_paper_tsmc_config_is_the_papers() -> None:
+    """config/tsmc_paper.yaml keeps law (8) and the rate filter (17) exactly: no boundary
+    layer, no tachometer low-pass, one differentiator at 100 rad/s, no command shaping
+    (the generator writes no command section for it, and the shaping's defaults are
+    off)."""
+    flat = load_ros_params(CONFIG / "tsmc_paper.yaml", "tsmc_node")
+    assert not any(k.startswith("command.") for k in flat)
+    p = build(TsmcParams, flat)
+    assert p.gains.boundary_layer == 0.0
+    assert (p.differentiator_alpha, p.estimator.yaw_alpha, p.estimator.tacho_cutoff) == \
+        (100.0, 0.0, 0.0)
+    assert p.estimator.kind == "differentiator"
+    assert not p.command.active
+    assert (p.gains.l21, p.gains.l22, p.gains.l31, p.gains.l32) == (1.6, 1.2, 6.0, 8.0)
 
 
 @pytest.mark.parametrize(("alpha", "yaw_alpha"), [(60.0, 120.0), (100.0, 0.0)])

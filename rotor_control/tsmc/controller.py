@@ -5,6 +5,12 @@ It knows the plant only through the topic contract: quantised encoder angles
 configuration (config/tsmc.yaml): the linearisation about hover, the hover
 point, the encoder offsets and the motor constants for the torque-to-voltage
 inversion. Nothing here imports a plant model.
+
+A departure from the paper (docs/chatter.md, issue 27): the law's voltages can
+be shaped before they are sent, a first-order low-pass and a rate limit
+(``command.*``, off by default and in config/tsmc_paper.yaml). Each encoder
+count through the rate filter is a rate step that law (8) turns into a
+full-range voltage step while the beam moves; the shaping takes it out.
 """
 
 from __future__ import annotations
