@@ -1,6 +1,7 @@
 """Command chatter and tracking of every state-estimation candidate, with and without faults.
 
     python benchmarks/chatter.py [--json] [--quick] [--seed N] [--seeds N] [--rig RIG]
+    python benchmarks/chatter.py --transient [--seeds N] [--set NAME=VALUE ...] [--only-set]
 
 For each rig and each estimator candidate (docs/chatter.md), offline
 (``rotor_sim``'s cores, no DDS): the chatter figure of

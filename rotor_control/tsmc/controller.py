@@ -129,7 +129,8 @@ class TsmcOutput:
     xi : ndarray, shape (6,)
         Brunovsky coordinates; ``xi[0], xi[3]`` are the sliding variables s1, s2.
     saturated : bool
-        Any voltage was clamped.
+        Any voltage was clamped (with command shaping: the law asked for more than
+        the limits).
     status : str
         ``ok``, ``hold`` (bad sample, last command held) or ``safe`` (0 V).
     """
