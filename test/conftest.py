@@ -29,6 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,7 @@ DOMAINS = range(1, 102)
 DOMAIN_LOCKS = Path(os.environ.get("ROTOR_RIG_DOMAIN_LOCKS", "/tmp/rotor_rig_domains"))
 # Fixtures that put a test on a ROS graph (marker dds) or start processes (marker process).
 DDS_FIXTURES = frozenset({"ros_env", "procs", "ros_node"})
-PROCESS_FIXTURES = frozenset({"colcon_install", "trms_bag", "heli_bag"})
+PROCESS_FIXTURES = frozenset({"colcon_install", "recorded_runs"})
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -249,6 +250,79 @@ def run_cli(main: Callable[[list[str]], object], *argv: str
 def run_module(module: str, *argv: str) -> subprocess.CompletedProcess[str]:
     """``python -m MODULE ARGV`` of an offline tool, run in this process (:func:`run_cli`)."""
     return run_cli(importlib.import_module(module).main, *argv)
+
+
+# The recorded runs the suite shares (rig's lock-step, so the same bag whoever records it):
+# the review, replay and contract tests read them instead of recording their own.
+RECORDED_RUNS = {
+    "trms": ["trms", "--mode", "lockstep", "--duration", "8", "--seed", "4", "--json"],
+    "heli3dof": ["heli3dof", "--mode", "lockstep", "--scenario", "paper_comparison",
+                 "--duration", "8", "--adaptation", "integral_disturbance", "--json"],
+}
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """One ``rig ... --bag`` run: its bag folder, rig's JSON summary and stderr, wall time."""
+
+    bag: Path
+    summary: dict[str, Any]
+    stderr: str
+    wall: float
+
+
+def _record(rig: str, folder: Path) -> RecordedRun:
+    domain, fd = claim_domain()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               RMW_IMPLEMENTATION="rmw_fastrtps_cpp", PYTHONUNBUFFERED="1",
+               FASTDDS_DEFAULT_PROFILES_FILE=str(CONFIG / "fastdds_fast_discovery.xml"),
+               ROS_LOG_DIR=str(folder / "roslog"))
+    bag = folder / "rig"
+    try:
+        started = time.monotonic()
+        res = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *RECORDED_RUNS[rig],
+                              "--bag", str(bag)], env=env, cwd=ROOT, capture_output=True,
+                             text=True, timeout=300, check=False)
+        wall = time.monotonic() - started
+    finally:
+        leaked = reap_domain(str(domain))
+        release_domain(fd)
+    if res.returncode != 0 or leaked:
+        raise RuntimeError(f"recording the shared {rig} run failed (exit {res.returncode}, "
+                           f"leftover processes {leaked}):\n{res.stderr}")
+    return RecordedRun(bag, json.loads(res.stdout), res.stderr, wall)
+
+
+@pytest.fixture(scope="session")
+def recorded_runs(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], RecordedRun]:
+    """``recorded_runs(rig)``: the rig's shared recorded run (:data:`RECORDED_RUNS`), made
+    once per pytest run. Under xdist the workers share it through the run's common temp
+    folder, the first to ask records it under a lock, the others wait and read it."""
+    shared = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):    # popen-gwN/ lies in the run's own folder
+        shared = shared.parent
+    made: dict[str, RecordedRun] = {}
+
+    def get(rig: str) -> RecordedRun:
+        if rig in made:
+            return made[rig]
+        folder = shared / f"recorded_{rig}"
+        with open(shared / f"recorded_{rig}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            done = folder / "run.json"
+            if done.exists():
+                info = json.loads(done.read_text())
+                run = RecordedRun(Path(info["bag"]), info["summary"], info["stderr"],
+                                  info["wall"])
+            else:
+                folder.mkdir(exist_ok=True)
+                run = _record(rig, folder)
+                done.write_text(json.dumps({"bag": str(run.bag), "summary": run.summary,
+                                            "stderr": run.stderr, "wall": run.wall}))
+        made[rig] = run
+        return run
+
+    return get
 
 
 def leftover_nodes(domain: str, with_pid: bool = False) -> list[Any]:

@@ -105,12 +105,8 @@ def test_emulators_pass_the_whole_check(rig, module, ros_env) -> None:
 
 @pytest.mark.parametrize("rig", ["trms", "heli3dof"])
 @pytest.mark.slow
-def test_bag_replay_passes_the_sensor_half(rig, ros_env, tmp_path) -> None:
-    bag = tmp_path / f"{rig}.mcap"
-    res = subprocess.run([sys.executable, "-m", "rotor_compose.rig", rig, "--mode",
-                          "lockstep", "--duration", "4", "--bag", str(bag)], env=ros_env,
-                         cwd=ROOT, capture_output=True, text=True, timeout=180, check=False)
-    assert res.returncode == 0, res.stderr
+def test_bag_replay_passes_the_sensor_half(rig, ros_env, recorded_runs) -> None:
+    bag = recorded_runs(rig).bag              # the suite's shared lock-step run of the rig
     replay = [sys.executable, "-m", "rotor_bag.replay_node", "--ros-args", "-p",
               f"bag:={bag}", "-p", "wait_for_subscribers:=1", "-p", "rate:=1.0"]
     results = contract_check(ros_env, rig, replay, "--sensors-only")

@@ -221,23 +221,17 @@ def test_a_recorder_frozen_in_a_lockstep_run_paces_it_and_loses_nothing(ros_env,
 
 
 @pytest.mark.slow
-def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(ros_env,
+def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(recorded_runs,
                                                                    tmp_path) -> None:
     """A lock-step run (about 2.5x real time: 2500 messages/s on five topics), recorded in
-    rosbag2's folder layout: rosbags reads the folder, and rig, rotor_sim and bag_review
-    give the same figures for the run under the same names."""
-    bag = tmp_path / "rig"
-    started = time.monotonic()
-    rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
-                          "lockstep", "--duration", "8", "--seed", "4", "--json", "--bag",
-                          str(bag)], env=ros_env, cwd=ROOT, capture_output=True, text=True,
-                         timeout=180, check=False)
-    wall = time.monotonic() - started
-    assert rig.returncode == 0, rig.stderr
-    summary = json.loads(rig.stdout)
+    rosbag2's folder layout (the suite's shared TRMS run): rosbags reads the folder, and
+    rig, rotor_sim and bag_review give the same figures for the run under the same
+    names."""
+    run = recorded_runs("trms")
+    bag, summary, wall = run.bag, run.summary, run.wall
     # Every process of the graph was stopped and reported (two modules are called "node").
     assert set(summary["exit_codes"]) == {"recorder", "trms_node", "tsmc_node"}
-    assert f"recorded the run to {bag}" in rig.stderr
+    assert f"recorded the run to {bag}" in run.stderr
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "rig_0.mcap"]
     review = run_cli(review_main, str(bag), "--json",
                              "--plot", str(tmp_path / "run.png"), "--csv",
@@ -389,15 +383,11 @@ def test_foxglove_layout_is_the_generated_one_and_names_contract_topics() -> Non
 
 
 @pytest.mark.slow
-def test_review_of_a_helicopter_run_with_the_identifier(ros_env, tmp_path) -> None:
-    bag = tmp_path / "heli.mcap"
-    rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "heli3dof", "--mode",
-                          "lockstep", "--scenario", "paper_comparison", "--duration", "8",
-                          "--adaptation", "integral_disturbance", "--json", "--bag", str(bag)],
-                         env=ros_env, cwd=ROOT, capture_output=True, text=True, timeout=180,
-                         check=False)
-    assert rig.returncode == 0, rig.stderr
-    summary = json.loads(rig.stdout)
+def test_review_of_a_helicopter_run_with_the_identifier(recorded_runs, tmp_path) -> None:
+    """The shared helicopter run (lock-step, paper_comparison, the identifier in the
+    integral form with disturbances): bag_review gives rig's figures."""
+    run = recorded_runs("heli3dof")
+    bag, summary = run.bag, run.summary
     review = run_cli(review_main, str(bag), "--json",
                              "--plot", str(tmp_path / "heli.png"))
     assert review.returncode == 0, review.stderr
