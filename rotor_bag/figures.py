@@ -14,8 +14,9 @@ import numpy as np
 import yaml
 
 from rotor_bag.metadata import METADATA_PARAMETERS, METADATA_PROVENANCE, METADATA_RUN
-from rotor_bag.reader import BagContents, BagError, decode
+from rotor_bag.reader import BagContents, BagError, ContractTypeError, decode
 from rotor_base import contract
+from rotor_base.bounded import brief, clip, load_yaml
 from rotor_base.errors import ConfigError
 from rotor_base.excitation import ExcitationParams
 from rotor_base.faults import FaultParams
@@ -71,6 +72,8 @@ def topic_table(bag: BagContents) -> dict[str, dict[str, Any]]:
         if topic.rsplit("/", 1)[-1] in GRID_TOPICS:
             try:
                 stamps = _grid_stamps([m for _, m in decode(bag, topic)])
+            except ContractTypeError:   # contradicts the contract: not reviewed
+                raise
             except BagError:            # a type we cannot decode: counts only
                 stamps = None
         entry["lost_samples"] = None if stamps is None else lost_samples(stamps)
@@ -90,12 +93,12 @@ def node_parameters(bag: BagContents) -> dict[str, dict[str, Any]]:
     for name, data in bag.metadata:
         if name == METADATA_PARAMETERS and "node" in data:
             try:
-                params = yaml.safe_load(data.get("parameters", "")) or {}
+                params = load_yaml(data.get("parameters", "")) or {}
             except yaml.YAMLError as err:
-                raise BagError(f"metadata '{name}' of node '{data['node']}' is not YAML "
-                               f"({str(err).splitlines()[0]})") from err
+                raise BagError(f"metadata '{name}' of node '{clip(data['node'])}' is not "
+                               f"YAML ({str(err).splitlines()[0][:200]})") from err
             if not isinstance(params, dict):
-                raise BagError(f"metadata '{name}' of node '{data['node']}' is a "
+                raise BagError(f"metadata '{name}' of node '{clip(data['node'])}' is a "
                                f"{type(params).__name__}: expected a mapping of parameters")
             out[data["node"]] = params
     return out
@@ -105,7 +108,8 @@ def _number(params: dict[str, Any], key: str, node: str) -> float:
     """A stored parameter that must be a number (BagError if the bag says otherwise)."""
     value = params.get(key, 0.0)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise BagError(f"stored parameter '{key}' of {node} is {value!r}: expected a number")
+        raise BagError(f"stored parameter '{key}' of {node} is {brief(value)}: expected a "
+                       "number")
     return float(value)
 
 
@@ -113,8 +117,8 @@ def _numbers(params: dict[str, Any], key: str, node: str) -> list[float]:
     value = params.get(key) or []
     if not isinstance(value, list) or any(
             isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
-        raise BagError(f"stored parameter '{key}' of {node} is {value!r}: expected a list "
-                       "of numbers")
+        raise BagError(f"stored parameter '{key}' of {node} is {brief(value)}: expected a "
+                       "list of numbers")
     return [float(v) for v in value]
 
 

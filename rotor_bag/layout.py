@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from rotor_base.bounded import brief, load_yaml
+
 METADATA_FILE = "metadata.yaml"
 MCAP_SUFFIX = ".mcap"
 
@@ -82,7 +84,7 @@ def read_metadata(folder: str | Path) -> dict[str, Any]:
     """The ``rosbag2_bagfile_information`` of a bag folder (BagLayoutError if unusable)."""
     target = Path(folder) / METADATA_FILE
     try:
-        doc = yaml.safe_load(target.read_text(encoding="utf-8"))
+        doc = load_yaml(target.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
         raise BagLayoutError(f"'{target}' cannot be read as rosbag2 metadata "
                              f"({type(err).__name__})") from err
@@ -108,10 +110,11 @@ def data_file(path: str | Path) -> Path:
         storage = info.get("storage_identifier")
         files = info.get("relative_file_paths") or []
         if storage != "mcap":
-            raise BagLayoutError(f"bag folder '{p}' has storage '{storage}', expected 'mcap'")
+            raise BagLayoutError(f"bag folder '{p}' has storage {brief(storage)}, expected "
+                                 "'mcap'")
         if not isinstance(files, list) or len(files) != 1:
-            raise BagLayoutError(f"bag folder '{p}' lists {files!r}: expected one .mcap file "
-                                 "(split bags are not supported)")
+            raise BagLayoutError(f"bag folder '{p}' lists {brief(files)}: expected one .mcap "
+                                 "file (split bags are not supported)")
         return p / PurePath(str(files[0])).name
     found = sorted(p.glob(f"*{MCAP_SUFFIX}"))
     if len(found) != 1:

@@ -1,6 +1,6 @@
 """``bag_repair``: a complete, indexed copy of a bag that was not closed.
 
-    bag_repair BROKEN.mcap REPAIRED.mcap [--overwrite]
+    bag_repair BROKEN[.mcap] REPAIRED.mcap [--overwrite] [--max-messages N] ...
 
 A recorder killed hard (SIGKILL, power loss) or stopped by a full disk leaves
 an MCAP file without summary and footer: ``bag_review`` reads it (exit 3), but
@@ -11,14 +11,23 @@ record into a new file with chunk indexes, summary, statistics and the rosbag2
 metadata record, as ``ros2 bag reindex`` does for a rosbag2 directory.
 The input is never modified.
 
-Exit codes: 0 the copy is complete (the input was intact up to where it ended),
-3 the copy holds what was readable and the input was damaged beyond that
-(the reason is printed), 2 nothing could be read or the output cannot be written.
+The input is a bag folder (rosbag2's layout, the recorder's default) or its
+``.mcap`` file. It is read within the review's budget (decompressed bytes,
+messages, time: ``rotor_bag.reader.Budget``). The copy is written beside the
+output and renamed onto it only when whole, so a wrong input never touches an
+existing output, even with ``--overwrite``.
+
+Exit codes: 0 the copy holds everything the input holds (the input ended at a
+record boundary or with its footer), 3 something was lost: the input ends
+inside a record or a record is damaged, the copy holds what was readable before
+it (the reason is printed), 2 nothing could be read, the input is beyond the
+budget, or the output exists or cannot be written (the output is unchanged).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,11 +35,19 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from rotor_bag.reader import _DAMAGE, DEFAULT_LIMIT, MAGIC, BagError, _chunk_records
+from rotor_bag.reader import (
+    DEFAULT_LIMIT,
+    BagError,
+    Budget,
+    BudgetError,
+    RecordStream,
+    add_budget_arguments,
+    budget_of,
+    open_bag,
+)
 from rotor_bag.writer import ROSBAG2_VERSION
 
 EXIT_DAMAGED = 3
@@ -131,56 +148,71 @@ class _Copy:
 
 
 def repair(src: str | Path, dst: str | Path, *, overwrite: bool = False,
-           limit: int = DEFAULT_LIMIT) -> RepairReport:
-    """Write a complete, indexed copy of ``src`` (closed or not) to ``dst``.
+           limit: int = DEFAULT_LIMIT, budget: Budget | None = None) -> RepairReport:
+    """Write a complete, indexed copy of ``src`` (a bag folder or its ``.mcap`` file,
+    closed or not) to the file ``dst``, within ``budget`` (the review's).
+
+    The copy is written beside ``dst`` and renamed onto it only once it is whole: a
+    wrong input, a bag beyond the budget or a failed write leave ``dst`` as it was.
 
     Raises
     ------
     BagError
-        ``src`` is not an MCAP file, or ``dst`` exists (without ``overwrite``).
+        ``src`` is not an MCAP file, ``dst`` exists (without ``overwrite``) or is the
+        input or a folder.
+    BudgetError
+        ``src`` costs more than the budget.
     OSError
         ``dst`` cannot be written.
     """
-    src, dst = Path(src), Path(dst)
+    budget = budget or Budget(record_limit=limit)
+    dst = Path(dst)
+    if dst.is_dir():
+        raise BagError(f"'{dst}' is a folder: expected the .mcap file to write")
     if dst.exists() and not overwrite:
         raise BagError(f"'{dst}' exists (pass --overwrite to replace it)")
-    if dst.resolve() == src.resolve():
-        raise BagError("the repaired copy must be another file than the input")
+    src, f = open_bag(src)
     report = RepairReport()
-    try:
-        f = open(src, "rb")  # noqa: SIM115 (closed below)
-    except OSError as err:
-        raise BagError(f"cannot open '{src}' ({err.strerror})") from err
-    with f, open(dst, "wb") as out:
-        if f.read(8) != MAGIC:
-            raise BagError(f"'{src}' is not an MCAP file (wrong magic)")
-        f.seek(0)
-        copy = _Copy(out)
+    with f:
+        if dst.resolve() == src.resolve():
+            raise BagError("the repaired copy must be another file than the input")
+        tmp = dst.with_name(f".{dst.name}.{os.getpid()}.partial")
         try:
-            for record in StreamReader(f, emit_chunks=True, record_size_limit=limit).records:
-                for rec in (_chunk_records(record, limit) if isinstance(record, Chunk)
-                            else (record,)):
-                    copy.take(rec)
-        except _DAMAGE as err:
-            at_end = f.tell() >= src.stat().st_size
-            if not at_end:
-                report.problem = f"damaged record ({str(err).splitlines()[0][:200]})"
-        if not copy.started:
-            raise BagError(f"'{src}' has no readable MCAP header")
-        copy.finish(dst.name)
-        report.messages = copy.messages
+            with open(tmp, "wb") as out:
+                copy = _Copy(out)
+                stream = RecordStream(f, src, budget.meter(src, src.stat().st_size))
+                try:
+                    for rec in stream:
+                        copy.take(rec)
+                except BudgetError:
+                    raise
+                except BagError as err:     # a record that contradicts an earlier one
+                    stream.stopped(err)
+                if not copy.started:
+                    raise BagError(f"'{src}' has no readable MCAP header"
+                                   f"{f' ({stream.problem})' if stream.problem else ''}")
+                copy.finish(dst.name)
+            tmp.replace(dst)
+        finally:
+            tmp.unlink(missing_ok=True)
+    report.messages = copy.messages
+    report.problem = stream.problem
     return report
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``bag_repair``."""
     ap = argparse.ArgumentParser(prog="bag_repair", description=__doc__.split("\n\n")[0])
-    ap.add_argument("bag", help="the incomplete .mcap file (left unchanged)")
+    ap.add_argument("bag", help="the incomplete bag: its folder or its .mcap file (left "
+                    "unchanged)")
     ap.add_argument("output", help="the repaired .mcap file to write")
-    ap.add_argument("--overwrite", action="store_true", help="replace an existing output")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing output "
+                    "(only once the copy is whole)")
+    add_budget_arguments(ap)
     args = ap.parse_args(argv)
     try:
-        report = repair(args.bag, args.output, overwrite=args.overwrite)
+        report = repair(args.bag, args.output, overwrite=args.overwrite,
+                        budget=budget_of(args))
     except BagError as err:
         sys.stderr.write(f"bag_repair: {err}\n")
         sys.exit(EXIT_FAILED)
@@ -190,7 +222,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     sys.stdout.write(f"bag_repair: wrote {args.output}: {report.messages} messages, indexed\n")
     if report.problem:
         sys.stderr.write(f"bag_repair: {args.bag}: reading stopped at a {report.problem}; "
-                         "the copy holds what came before\n")
+                         "the copy holds what came before: INCOMPLETE\n")
         sys.exit(EXIT_DAMAGED)
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from rclpy.node import Node
 
 from rotor_bag.delivery import delivery_times
-from rotor_bag.reader import BagContents, BagError, message_class, read_bag
+from rotor_bag.reader import BagContents, BagError, checked_type, message_class, read_bag
 from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import spec
@@ -49,9 +49,7 @@ class ReplayParams:
 
 def _decodable(bag: BagContents, topic: str) -> list[tuple[int, bytes]]:
     """``(log_time, bytes)`` of the messages on ``topic`` that decode as its type."""
-    if not bag.types.get(topic):
-        raise BagError(f"topic '{topic}' has no schema: its messages cannot be decoded")
-    cls = message_class(bag.types[topic])
+    cls = message_class(checked_type(bag, topic))
     out = []
     for log, _, data in bag.messages[topic]:
         try:

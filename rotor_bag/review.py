@@ -34,7 +34,14 @@ from typing import Any
 
 from rotor_bag.figures import review
 from rotor_bag.prediction import Prediction, format_fit
-from rotor_bag.reader import BagContents, BagError, decode, read_bag
+from rotor_bag.reader import (
+    BagContents,
+    BagError,
+    add_budget_arguments,
+    budget_of,
+    decode,
+    read_bag,
+)
 from rotor_base import contract
 from rotor_base.vocabulary import BY_KEY, FIGURES, format_figures, value_text
 
@@ -307,6 +314,7 @@ def parser(prog: str = "bag_review", description: str | None = None
                     "(several bags: overlaid)")
     ap.add_argument("--csv", metavar="DIR", help="export each topic as DIR/<topic>.csv "
                     "(several bags: DIR/<bag>/<topic>.csv)")
+    add_budget_arguments(ap)
     return ap
 
 
@@ -327,8 +335,9 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
     predictions: list[list[Prediction]] = []
     written: list[str] = []
     try:
+        budget = budget_of(args)
         for path in args.bags:
-            bag = read_bag(path)
+            bag = read_bag(path, budget=budget)
             bags.append(bag)
             reports.append(review(bag))
             predictions.append(extend(path, bag, reports[-1], args) if extend else [])

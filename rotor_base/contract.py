@@ -72,3 +72,27 @@ RLS_ESTIMATE_NAMES = (*(f"p{i}" for i in range(1, 14)), "trace_elevation", "trac
                       "trace_travel", "lambda", "updates")
 # Numeric ``status`` of the controllers' state topics.
 STATUS_CODES = {"ok": 0.0, "hold": 1.0, "safe": 2.0}
+
+# The type of each topic of the contract and of the controllers' topics, by the name
+# under a rig's namespace; the lock-step clock is ``/clock``. A reader of a bag checks a
+# topic's type against these before it reads its fields.
+TOPIC_TYPES = {TOPIC_ENCODERS: "sensor_msgs/msg/JointState",
+               TOPIC_TACHOMETERS: "sensor_msgs/msg/JointState",
+               TOPIC_MOTOR_VOLTAGE: "std_msgs/msg/Float64MultiArray",
+               TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+               TOPIC_TSMC_STATE: "sensor_msgs/msg/JointState",
+               TOPIC_MFC_STATE: "sensor_msgs/msg/JointState",
+               TOPIC_RLS_ESTIMATES: "sensor_msgs/msg/JointState"}
+TOPIC_CLOCK = "/clock"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+
+
+def topic_type(topic: str) -> str | None:
+    """The type the contract gives ``topic`` (``/trms/encoders``, ``/clock``), ``None`` for
+    a topic that is not the contract's."""
+    if topic == TOPIC_CLOCK:
+        return CLOCK_TYPE
+    ns, _, name = topic.rpartition("/")
+    if ns in (TRMS.namespace, HELI3DOF.namespace):
+        return TOPIC_TYPES.get(name)
+    return None

@@ -25,6 +25,7 @@ from typing import Any, TypeVar
 
 import yaml
 
+from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError
 
 T = TypeVar("T")
@@ -352,7 +353,7 @@ def load_ros_params(path: str | Path, node: str | None = None) -> dict[str, Any]
     except OSError as err:
         raise ConfigError(f"parameter file '{path}': cannot be read ({err.strerror})") from err
     try:
-        tree = yaml.safe_load(text)
+        tree = load_yaml(text)
     except yaml.YAMLError as err:
         raise ConfigError(f"parameter file '{path}': not valid YAML ({err})") from err
     if not isinstance(tree, Mapping):

@@ -31,6 +31,7 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
+from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError
 from rotor_compose.scenarios import Scenario
 
@@ -60,7 +61,7 @@ def load_distributions(path: str | Path) -> dict[str, tuple[str, Any]]:
         Missing file, bad YAML, unknown kind or a malformed argument.
     """
     try:
-        tree = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+        tree = load_yaml(Path(path).read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as err:
         raise ConfigError(f"distributions file '{path}': {err}") from err
     if not isinstance(tree, Mapping):

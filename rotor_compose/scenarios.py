@@ -10,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError
 
 
@@ -35,7 +36,7 @@ def load_scenarios(path: str | Path) -> dict[str, Scenario]:
     """
     path = Path(path)
     try:
-        tree = yaml.safe_load(path.read_text(encoding="utf-8"))
+        tree = load_yaml(path.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as err:
         raise ConfigError(f"scenario file '{path}': {err}") from err
     if not isinstance(tree, Mapping):

@@ -19,6 +19,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import ParamInfo, build, check_sections, check_value, describe
 
@@ -73,7 +74,7 @@ def _rcl_value(text: str) -> Any:
     if len(text) >= 2 and text[0] == text[-1] and text[0] in "\"'":
         # A quoted YAML scalar is a string (``-p mode:="lockstep"``, what rig writes).
         try:
-            value = yaml.safe_load(text)
+            value = load_yaml(text)
         except yaml.YAMLError:
             value = None
         if isinstance(value, str):
@@ -122,7 +123,7 @@ def _given_values(node: Node, argv: Sequence[str]) -> dict[str, Any]:
             given[name] = typed
     for path in files:
         try:
-            tree = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+            tree = load_yaml(Path(path).read_text(encoding="utf-8"))
         except (OSError, yaml.YAMLError):
             continue                                  # rcl has refused it already
         if isinstance(tree, dict):
