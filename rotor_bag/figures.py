@@ -51,35 +51,83 @@ def _grid_stamps(msgs: list[Any]) -> np.ndarray | None:
     return None
 
 
-def lost_samples(stamps: np.ndarray) -> int:
-    """Samples missing on a stamp grid (``lost_samples`` of :mod:`rotor_base.vocabulary`)."""
+def lost_samples(stamps: np.ndarray, first: int | None = None,
+                 last: int | None = None) -> int:
+    """Samples missing on a stamp grid (``lost_samples`` of :mod:`rotor_base.vocabulary`).
+
+    The grid runs from the first stamp to the last, or from ``first`` and to ``last``
+    [ns] when they lie beyond (the first and the last sample the plant says it sent):
+    samples missing before the first or after the last recorded stamp are lost too.
+    """
     grid = np.unique(stamps)
     if len(grid) < 3:
         return 0
     period = float(np.median(np.diff(grid)))
-    expected = round((int(grid[-1]) - int(grid[0])) / period) + 1
+    lo = int(grid[0]) if first is None else min(int(grid[0]), first)
+    hi = int(grid[-1]) if last is None else max(int(grid[-1]), last)
+    expected = round((hi - lo) / period) + 1
     return max(0, expected - len(grid))
+
+
+# Topics the plant itself publishes, one message per sample: its own account of them
+# (diagnostics ``first_stamp``, ``last_stamp``) bounds their grid.
+PLANT_TOPICS = (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS)
+
+
+def plant_stream(bag: BagContents, ns: str) -> dict[str, int] | None:
+    """What the plant in namespace ``ns`` says it sent: ``first`` and ``last`` stamp [ns]
+    and ``samples``, from its diagnostics in the bag (the largest span any status gives);
+    ``None`` without them (a bag of a plant that does not report them)."""
+    topic = f"{ns}/{contract.TOPIC_DIAGNOSTICS}"
+    if topic not in bag.messages:
+        return None
+    out: dict[str, int] | None = None
+    for _, msg in decode(bag, topic):
+        for st in msg.status:
+            if not st.name.endswith(": plant"):
+                continue
+            kv = {k.key: k.value for k in st.values}
+            try:
+                first, last = int(kv["first_stamp"]), int(kv["last_stamp"])
+                samples = int(kv.get("samples", "0"))
+            except (KeyError, ValueError):
+                continue
+            if samples <= 0 or last < first:
+                continue
+            out = ({"first": first, "last": last, "samples": samples} if out is None else
+                   {"first": min(out["first"], first), "last": max(out["last"], last),
+                    "samples": max(out["samples"], samples)})
+    return out
 
 
 def topic_table(bag: BagContents) -> dict[str, dict[str, Any]]:
     """Per topic: type, count, mean receive rate [Hz], ``lost_samples`` on the stamp grid
-    (stamped topics; ``None`` for the others) and ``max_receive_gap`` [s]."""
+    (stamped topics; ``None`` for the others; the plant's topics from the first to the
+    last sample it says it sent) and ``max_receive_gap`` [s]."""
     out = {}
+    spans: dict[str, dict[str, int] | None] = {}
     for topic, msgs in sorted(bag.messages.items()):
         t = np.array([m[0] for m in msgs], dtype=np.int64)
         entry: dict[str, Any] = {"type": bag.types.get(topic, ""), "count": len(msgs)}
         stamps = None
-        if topic.rsplit("/", 1)[-1] in GRID_TOPICS:
+        ns, _, name = topic.rpartition("/")
+        span = None
+        if name in GRID_TOPICS:
             try:
                 stamps = _grid_stamps([m for _, m in decode(bag, topic)])
+                if name in PLANT_TOPICS:
+                    if ns not in spans:
+                        spans[ns] = plant_stream(bag, ns)
+                    span = spans[ns]
             except ContractTypeError:   # contradicts the contract: not reviewed
                 raise
             except BagError:            # a type we cannot decode: counts only
                 stamps = None
-        entry["lost_samples"] = None if stamps is None else lost_samples(stamps)
+        entry["lost_samples"] = None if stamps is None else lost_samples(
+            stamps, *((span["first"], span["last"]) if span else (None, None)))
         if len(t) >= 2:
-            span = (t[-1] - t[0]) * 1e-9
-            entry.update(rate=(len(t) - 1) / span if span > 0 else None,
+            span_s = (t[-1] - t[0]) * 1e-9
+            entry.update(rate=(len(t) - 1) / span_s if span_s > 0 else None,
                          max_receive_gap=float(np.diff(t).max() * 1e-9))
         else:
             entry.update(rate=None, max_receive_gap=None)

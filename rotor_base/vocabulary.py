@@ -105,8 +105,12 @@ FIGURES: tuple[Figure, ...] = (
            "A sample topic in a bag (encoders, tachometers, controller state, /clock): "
            "samples missing on its stamp "
            "grid, (last stamp - first stamp) / period + 1 - distinct stamps, with period "
-           "the median step between stamps. Samples that never reached the recorder; 0 "
-           "for a complete recording.", fmt="d", scope="bag"),
+           "the median step between stamps. For the plant's own topics (encoders, "
+           "tachometers) the grid runs from the first to the last sample the plant says it "
+           "sent (its diagnostics' `first_stamp`, `last_stamp`) when those lie beyond the "
+           "recorded stamps: samples missing at the head or the tail count too. Samples "
+           "that never reached the recorder (or, in real time, that the plant skipped: "
+           "`missed_samples`); 0 for a complete recording.", fmt="d", scope="bag"),
     Figure("max_receive_gap", "max receive gap", "s", "",
            "A topic in a bag: the largest interval between two receive times. Receive "
            "jitter (scheduling, DDS batching), not loss: see `lost_samples`.",

@@ -75,6 +75,11 @@ class PlantShell(Node):
         self.error = ""                 # why the shell failed (ERROR, exit 1)
         self.stalled = False
         self.samples = 0
+        # Stamps [ns] of the first and the last sample published (while samples is 0:
+        # none yet; a lock-step run's first stamp is 0): with
+        # ``samples``, the plant's own account of its stream, against which a recording
+        # is checked (bag_review's lost samples at the head and tail, rig --bag).
+        self.first_stamp = self.last_stamp = 0
         self.command_publishers = 0
         self.plant_publishers = 0
         self.mode = "realtime"
@@ -211,7 +216,10 @@ class PlantShell(Node):
         if self.pub_tacho is not None:
             self.pub_tacho.publish(joint_state(c.tacho_joints, stamp,
                                                velocity=sample.velocities))
+        if not self.samples:
+            self.first_stamp = sample.stamp_ns
         self.samples += 1
+        self.last_stamp = sample.stamp_ns
         self._last_sample = time.monotonic()
 
     def _sample_loop(self) -> None:
@@ -337,6 +345,8 @@ class PlantShell(Node):
         out.update(self.watchdog_values())
         out.update({k: str(v) for k, v in self.guard.counters.as_dict().items()})
         out["samples"] = str(self.samples)
+        out["first_stamp"] = str(self.first_stamp)
+        out["last_stamp"] = str(self.last_stamp)
         out["command_publishers"] = str(self.command_publishers)
         out["plant_publishers"] = str(self.plant_publishers)
         try:

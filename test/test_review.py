@@ -15,6 +15,8 @@ import pytest
 import yaml
 from conftest import ROOT
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -277,3 +279,44 @@ def test_two_bags_are_compared_side_by_side(tmp_path) -> None:
     assert "2 bags compared" in res.stdout
     span = next(line for line in res.stdout.splitlines() if line.startswith("recording span"))
     assert span.split()[-2:] == [f"{99 * 0.002:.3f}", f"{149 * 0.002:.3f}"]
+
+
+def _plant_diag(first_ns: int, last_ns: int, samples: int) -> bytes:
+    return serialize_message(DiagnosticArray(status=[DiagnosticStatus(
+        level=DiagnosticStatus.OK, name="trms_node: plant", message="run finished",
+        values=[KeyValue(key="samples", value=str(samples)),
+                KeyValue(key="first_stamp", value=str(first_ns)),
+                KeyValue(key="last_stamp", value=str(last_ns))])]))
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(head=st.integers(0, 80), tail=st.integers(0, 80),
+       gaps=st.sets(st.integers(100, 300), max_size=20))
+def test_lost_samples_count_the_head_and_tail_the_plant_sent(head, tail, gaps,
+                                                             tmp_path_factory) -> None:
+    """Before: samples missing before the first or after the last recorded stamp were
+    not lost (297 said where 987 were missing; a recorder started by hand missed a run's
+    first 68 samples with lost 0). The plant's diagnostics say what it sent."""
+    n = 400
+    kept = [k for k in range(head, n - tail) if k not in gaps]
+    path = tmp_path_factory.mktemp("b") / "b.mcap"
+    w = BagWriter(path)
+    w.add_topic("/trms/encoders", "sensor_msgs/msg/JointState", [QosDescription()])
+    w.add_topic("/trms/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                [QosDescription()])
+    for k in kept:
+        w.write("/trms/encoders", _joint(k), k, k)
+    w.write("/trms/diagnostics", _plant_diag(0, 0, 0), 0, 0)                 # no sample yet
+    w.write("/trms/diagnostics", _plant_diag(0, 2_000_000 * 50, 51), 0, 0)   # mid-run
+    w.write("/trms/diagnostics", _plant_diag(0, 2_000_000 * (n - 1), n), n, n)
+    w.close()
+    enc = review(read_bag(path))["topics"]["/trms/encoders"]
+    assert enc["count"] == len(kept)
+    assert enc["lost_samples"] == n - len(kept)
+
+
+def test_lost_samples_without_the_plants_account_count_the_recorded_span(tmp_path) -> None:
+    kept = [k for k in range(50, 150) if k != 99]
+    enc = review(read_bag(_bag(tmp_path / "b", samples=kept)))["topics"]["/trms/encoders"]
+    assert enc["lost_samples"] == 1
