@@ -5,11 +5,15 @@ free of ROS: the "rig" side of the example driver (docs/drivers.md).
                       [-p initial.at_rest:=false ...] [--drop-every N] [--corrupt-every N]
 
 It answers HELLO with INFO; from the first START on, its rig clock runs and it
-streams one SAMPLE per sample period to the driver that sent START (one driver
-at a time: a START from another is REFUSED while the first is heard from) (the
-emulator's quantised encoders and tachometers, stamped with the acquisition
-time on the wall clock, and the voltages it holds). COMMAND sets the voltages,
-MOTORS_OFF and STOP zero them. Its own watchdog, on rig time, zeroes the motors
+streams one SAMPLE per sample period to its owner: the driver that said HELLO and
+then START while it had none (the emulator's quantised encoders and tachometers,
+stamped with the acquisition time on the wall clock, and the voltages it holds).
+Only the owner's START, COMMAND, MOTORS_OFF, STOP and KEEPALIVE count; another
+peer's START is REFUSED, its other frames ignored, as long as the owner holds it,
+alive or dead, until a deliberate release: the owner's STOP, or SIGHUP to this
+process (the operator, after a look at the rig). Other peers are answered at
+most 5 times a second each and logged at most once per 5 s each. COMMAND sets
+the voltages, MOTORS_OFF and STOP zero them. Its own watchdog, on rig time, zeroes the motors
 ``command_timeout`` after the last valid COMMAND: the second link of the safety
 chain, which holds when the driver dies. ``--drop-every`` / ``--corrupt-every``
 spoil every Nth SAMPLE on purpose (a lossy link). Exits 0 on SIGINT or SIGTERM,
@@ -33,6 +37,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError, FrameError
 from rotor_base.paramspec import build, load_ros_params, split_params
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
@@ -46,13 +51,51 @@ from rotor_plant.trms.rig import TrmsReading, TrmsRig, TrmsRigParams
 LOG = logging.getLogger("trms_udp_firmware")
 #: The default UDP port of the example link.
 DEFAULT_PORT = 47800
-# A START from a second driver is refused while the first one was heard this recently [s]
-# (a driver sends KEEPALIVE at least every 0.1 s while streaming).
-_PEER_HOLD = 1.0
+# A peer other than the owner is answered (INFO, REFUSED) at most _ANSWER_RATE times a
+# second, in bursts of _ANSWER_BURST, and logged at most once per _LOG_PERIOD with a
+# count of what was not logged: a flood of HELLOs from a foreign port wrote an INFO line
+# and sent a reply larger than the HELLO for each of 12 000 frames in 3 s, and cost the
+# driver 530 samples.
+_ANSWER_RATE = 5.0
+_ANSWER_BURST = 5.0
+_LOG_PERIOD = 5.0
+# Peers remembered (their handshake, their rate limits); the least recently heard is
+# forgotten first.
+_MAX_PEERS = 64
+
+
+class _Peer:
+    """What the firmware remembers of a sender that is not its owner."""
+
+    def __init__(self, now: float) -> None:
+        self.said_hello = False        # answered INFO: the first half of the handshake
+        self.tokens = _ANSWER_BURST
+        self.refilled = now
+        self.heard = now
+        self.logged = -_LOG_PERIOD
+        self.unlogged = 0
+        self.seq = 0                   # of the frames sent to it
+
+    def may_answer(self, now: float) -> bool:
+        self.tokens = min(_ANSWER_BURST, self.tokens + (now - self.refilled) * _ANSWER_RATE)
+        self.refilled = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
 
 
 class Firmware:
     """The firmware's loops around an emulated rig.
+
+    The owner rule: START is taken only from a peer that said HELLO first (and was
+    answered INFO) while the firmware has no owner; that peer is then its owner, and
+    START, COMMAND, MOTORS_OFF, STOP and KEEPALIVE count only from it. Another peer's
+    START is REFUSED, its other frames are ignored (counted in ``foreign_frames``),
+    for as long as the owner holds it: a driver that dies (SIGKILL) holds it on, and
+    its motors stay off by the watchdog. The owner is released only deliberately: by
+    its STOP (the driver's close), or by the operator (:meth:`release`, SIGHUP to the
+    process). Peers other than the owner are answered and logged rate-limited.
 
     Parameters
     ----------
@@ -72,20 +115,30 @@ class Firmware:
         self.corrupt_every = corrupt_every
         self.stop = threading.Event()
         self.started = threading.Event()
-        self.peer: tuple[str, int] | None = None
-        self.peer_heard = 0.0
-        self.seq = 0
+        self.release_asked = threading.Event()
+        self.peer: tuple[str, int] | None = None       # the owner
+        self.peers: dict[tuple[str, int], _Peer] = {}
+        self.seq = 0                 # of the frames to the owner (other peers: their own)
         self.rx = uf.SequenceTracker()
         self.frames_corrupt = 0
+        self.foreign_frames = 0
+        self.refused = 0
         self.samples_sent = 0
         self.failure = ""
         self._tx_lock = threading.Lock()
 
     def _send(self, ftype: uf.FrameType, payload: bytes, to: tuple[str, int],
               spoil: bool = False) -> None:
+        # Frames are numbered per peer: an answer to another peer must not show as a
+        # frame lost in the owner's sequence (a HELLO flood did, one per answer).
         with self._tx_lock:
-            data = uf.encode(ftype, self.seq, payload)
-            self.seq += 1
+            stranger = self.peers.get(to) if to != self.peer else None
+            if stranger is None:
+                data = uf.encode(ftype, self.seq, payload)
+                self.seq += 1
+            else:
+                data = uf.encode(ftype, stranger.seq, payload)
+                stranger.seq += 1
         if spoil:
             data = data[:12] + bytes([data[12] ^ 0x5A]) + data[13:]
         try:
@@ -93,11 +146,29 @@ class Firmware:
         except OSError as err:             # the driver's port is gone: keep the rig safe
             LOG.warning("send to %s failed: %s", to, err)
 
+    def release(self) -> None:
+        """Ask the receive loop to drop the owner (thread- and signal-safe): motors off,
+        no more samples to it, the next peer to say HELLO and START owns the firmware."""
+        self.release_asked.set()
+
+    def _released(self) -> None:
+        self.release_asked.clear()
+        owner = self.peer
+        self.hw.motors_off()
+        self.peer = None
+        if owner is None:
+            LOG.info("release asked: no owner to release")
+        else:
+            LOG.warning("released %s:%d as asked: motors off, not streaming; the next "
+                        "driver to say HELLO and START owns the rig", *owner)
+
     # ---------------------------------------------------------------- receive
     def serve(self) -> None:
         """Receive and act on frames until :attr:`stop` is set (the main thread)."""
         self.sock.settimeout(0.05)
         while not self.stop.is_set():
+            if self.release_asked.is_set():
+                self._released()
             try:
                 data, addr = self.sock.recvfrom(2048)
             except TimeoutError:
@@ -112,36 +183,45 @@ class Firmware:
                 self.frames_corrupt += 1
                 LOG.debug("dropped a frame from %s: %s", addr, err)
 
+    def _stranger(self, addr: tuple[str, int], now: float) -> _Peer:
+        peer = self.peers.get(addr)
+        if peer is None:
+            if len(self.peers) >= _MAX_PEERS:
+                del self.peers[min(self.peers, key=lambda a: self.peers[a].heard)]
+            peer = self.peers[addr] = _Peer(now)
+        peer.heard = now
+        return peer
+
+    @staticmethod
+    def _log(peer: _Peer, now: float, level: int, text: str) -> None:
+        """Log ``text`` about a peer at most once per _LOG_PERIOD (with a count of the
+        frames not logged since)."""
+        if now - peer.logged < _LOG_PERIOD:
+            peer.unlogged += 1
+            return
+        more = f" ({peer.unlogged} more frames from it not logged)" if peer.unlogged else ""
+        LOG.log(level, "%s%s", text, more)
+        peer.logged, peer.unlogged = now, 0
+
+    def _info(self) -> bytes:
+        return uf.info_payload(uf.Info(self.hw.core.sample_period, 2, 2,
+                                       self.hw.voltage_limits))
+
     def handle(self, frame: uf.Frame, addr: tuple[str, int]) -> None:
-        """Act on one valid frame from ``addr``."""
-        if frame.type == uf.FrameType.HELLO:
-            LOG.info("HELLO from %s:%d", *addr)
-            core = self.hw.core
-            self._send(uf.FrameType.INFO, uf.info_payload(uf.Info(
-                core.sample_period, 2, 2, self.hw.voltage_limits)), addr)
-            return
+        """Act on one valid frame from ``addr`` (the owner rule: see the class)."""
         now = time.monotonic()
-        if frame.type == uf.FrameType.START:
-            peer = self.peer
-            if peer is not None and peer != addr and now - self.peer_heard < _PEER_HOLD:
-                why = (f"streaming to {peer[0]}:{peer[1]}, heard "
-                       f"{now - self.peer_heard:.3f} s ago: one driver at a time")
-                LOG.warning("START from %s:%d refused: %s", *addr, why)
-                self._send(uf.FrameType.REFUSED, why.encode(), addr)
-                return
-            self.peer, self.peer_heard = addr, now
-            self.rx.reset()
-            self.rx.accept(frame.seq)
-            if not self.started.is_set():
-                self.hw.start_clock()
-                self.started.set()
-                LOG.info("rig clock started; streaming to %s:%d", *addr)
-            return
         if addr != self.peer:
-            return                                   # only the driver that started us
+            self._from_stranger(frame, addr, now)
+            return
+        if frame.type == uf.FrameType.HELLO:
+            self._send(uf.FrameType.INFO, self._info(), addr)
+            return
+        if frame.type == uf.FrameType.START:
+            self.rx.reset()                          # the owner restarts its stream
+            self.rx.accept(frame.seq)
+            return
         if not self.rx.accept(frame.seq):
             return
-        self.peer_heard = now
         if frame.type == uf.FrameType.COMMAND:
             volts = uf.parse_command(frame.payload)
             if len(volts) != len(self.hw.voltage_limits):
@@ -152,7 +232,44 @@ class Firmware:
             self.hw.motors_off()
             if frame.type == uf.FrameType.STOP:
                 self.peer = None
-                LOG.info("STOP from %s:%d: motors off, not streaming", *addr)
+                LOG.info("STOP from %s:%d: motors off, not streaming, no owner", *addr)
+
+    def _from_stranger(self, frame: uf.Frame, addr: tuple[str, int], now: float) -> None:
+        """A frame from a peer that is not the owner."""
+        peer = self._stranger(addr, now)
+        where = f"{addr[0]}:{addr[1]}"
+        if frame.type == uf.FrameType.HELLO:
+            peer.said_hello = True
+            if peer.may_answer(now):
+                self._send(uf.FrameType.INFO, self._info(), addr)
+            self._log(peer, now, logging.INFO, f"HELLO from {where}")
+            return
+        if frame.type == uf.FrameType.START and self.peer is None and peer.said_hello:
+            with self._tx_lock:              # its numbering goes on from its INFO
+                self.seq = peer.seq
+                del self.peers[addr]
+                self.peer = addr
+            self.rx.reset()
+            self.rx.accept(frame.seq)
+            if not self.started.is_set():
+                self.hw.start_clock()
+                self.started.set()
+                LOG.info("rig clock started")
+            LOG.info("START from %s: it owns the rig now; streaming to it", where)
+            return
+        if frame.type == uf.FrameType.START:
+            self.refused += 1
+            owner = self.peer
+            why = (f"streaming to {owner[0]}:{owner[1]}, its owner (one driver at a time; "
+                   "released by its STOP, or by SIGHUP to the firmware)" if owner is not None
+                   else "no HELLO from this port before START: say HELLO first")
+            if peer.may_answer(now):
+                self._send(uf.FrameType.REFUSED, why.encode(), addr)
+            self._log(peer, now, logging.WARNING, f"START from {where} refused: {why}")
+            return
+        self.foreign_frames += 1
+        self._log(peer, now, logging.WARNING, f"{frame.type.name} from {where} ignored: not "
+                  "the owner (START after HELLO makes a driver the owner)")
 
     # ---------------------------------------------------------------- samples
     def stream(self) -> None:
@@ -225,7 +342,9 @@ def trms_sample(r: TrmsReading, stamp: int) -> Sample:
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="trms_udp_firmware", description=__doc__.split("\n\n")[0],
                                  epilog="Frame format and watchdogs: docs/drivers.md.")
-    ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    ap.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: "
+                    "this host only; another address lets any host that reaches it become "
+                    "the owner while there is none)")
     ap.add_argument("--port", type=int, default=DEFAULT_PORT,
                     help=f"UDP port to bind (default {DEFAULT_PORT})")
     ap.add_argument("--port-file", type=Path, metavar="PATH", help="once bound, write the "
@@ -251,7 +370,7 @@ def load_params(path: Path, overrides: Sequence[str]) -> dict[str, Any]:
         if not sep or not name:
             raise ConfigError(f"override {item!r}: expected NAME:=VALUE")
         try:
-            flat[name] = yaml.safe_load(text)
+            flat[name] = load_yaml(text)
         except yaml.YAMLError as err:
             raise ConfigError(f"override {item!r}: value is not YAML ({err})") from err
     return flat
@@ -296,6 +415,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
     fw = Firmware(hw, sock, args.drop_every, args.corrupt_every)
     fw.stop = stop
+    signal.signal(signal.SIGHUP, lambda signum, frame: fw.release())
+    if not host.startswith("127."):
+        LOG.warning("bound to udp://%s:%d: any host that reaches this port may own the rig "
+                    "while it has no owner (the owner rule is not authentication)", host, port)
     LOG.info("scheduling: %s", apply_realtime_priority(priority))
     streamer = threading.Thread(target=fw.stream, name="firmware-samples", daemon=True)
     streamer.start()
@@ -308,7 +431,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         streamer.join(timeout=2.0)
         sock.close()
         LOG.info("stopped: motors off (%d samples sent, %d corrupt frames received, "
-                 "%d lost)", fw.samples_sent, fw.frames_corrupt, fw.rx.lost)
+                 "%d lost, %d STARTs refused, %d frames of other peers ignored)",
+                 fw.samples_sent, fw.frames_corrupt, fw.rx.lost, fw.refused,
+                 fw.foreign_frames)
     return 1 if fw.failure else 0
 
 
