@@ -3,11 +3,12 @@ what it saves when the recorder is starved or frozen.
 
     python benchmarks/recorded_lockstep.py [--duration 20] [--freeze 4] [--json]
 
-Runs ``rig trms --mode lockstep --bag`` with the plant's ``lockstep_acked`` off and
-on: the real-time factor (rig time per wall second of the plant, from its log) and
-the samples the bag lacks (``bag_review``'s ``lost_samples`` on encoders,
-tachometers, tsmc_state and /clock). ``--freeze S`` also stops the recorder
-(SIGSTOP) for S wall seconds a third of the way into the run.
+Runs ``rig trms --mode lockstep --bag`` with the plant's ``lockstep_acked`` off
+(``--no-ack``) and on (rig's default when it records): the real-time factor (rig
+time per wall second of the plant, from its log) and the samples the bag lacks
+(``bag_review``'s ``lost_samples`` on encoders, tachometers, tsmc_state and /clock).
+``--freeze S`` also stops the recorder (SIGSTOP) for S wall seconds a third of the
+way into the run.
 """
 
 from __future__ import annotations
@@ -43,14 +44,10 @@ def run(duration: float, acked: bool, freeze: float, domain: int) -> dict[str, f
     """One recorded lock-step run: real-time factor and samples lost per topic."""
     env = _env(domain)
     with tempfile.TemporaryDirectory() as tmp:
-        params = Path(tmp) / "trms.yaml"
-        text = (ROOT / "config" / "trms.yaml").read_text(encoding="utf-8")
-        params.write_text(text.replace("lockstep_acked: false", f"lockstep_acked: "
-                                       f"{str(acked).lower()}"), encoding="utf-8")
         bag, log = Path(tmp) / "bag", Path(tmp) / "nodes.log"
         rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
-                                "lockstep", "--duration", str(duration), "--params-file",
-                                str(params), "--bag", str(bag), "--log", str(log)], env=env,
+                                "lockstep", "--duration", str(duration), "--bag", str(bag),
+                                "--log", str(log), *([] if acked else ["--no-ack"])], env=env,
                                cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         if freeze > 0:
             # A third of the run at about 2.5x real time, after start-up.
@@ -80,7 +77,7 @@ def main() -> None:
                     help="also freeze the recorder this many wall seconds mid-run")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    domain = 150 + os.getpid() % 50
+    domain = int(os.environ.get("ROS_DOMAIN_ID", 150 + os.getpid() % 50))
     rows = []
     for freeze in ([0.0, args.freeze] if args.freeze > 0 else [0.0]):
         for acked in (False, True):

@@ -114,6 +114,7 @@ class Graph:
     extra: Callable[[Monitor], dict[str, Any]] = lambda m: {}
     recorder: NodeProc | None = None
     run: dict[str, Any] = field(default_factory=dict)     # what the run is (for the bag)
+    acked: bool = True         # lock-step with a recorder: the plant waits for its acks
 
 
 # How a graph's rows become a summary, and a summary and run info a report.
@@ -131,6 +132,8 @@ def recorder_proc(path: str, overwrite: bool, run: dict[str, Any] | None = None)
 
 
 RECORDER_NAME = "mcap_recorder"
+#: rig's exit code for a run whose bag lacks samples the plant sent.
+EXIT_INCOMPLETE_BAG = 3
 STALL_S = 30.0       # lock-step past its nominal time: no new sample for this long = stalled
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
 
@@ -181,9 +184,12 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     graph.plant.overrides["await_subscribers"] = ",".join(waiters)
     if recorder is not None and mode == "lockstep":
         # /clock appears with the plant: without this its first samples miss the bag.
-        # (Waiting for the recorder's acknowledgements, lockstep_acked, stays the plant
-        # file's choice: it costs 2.2x -> 0.5x real time, docs/recording.md.)
         graph.plant.overrides["await_clock"] = recorder
+        # The plant waits for its readers' acknowledgements before it outruns its
+        # writers' history, so that the bag holds every sample (lockstep_acked;
+        # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
+        # 6-8 lacked 4573 and 987 samples (docs/recording.md).
+        graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
     plant = procs[graph.plant.name] = start(graph.plant)
     # Real time: the run lasts its duration; lock-step at least 2x faster. The
     # margin covers discovery and start-up.
@@ -214,11 +220,79 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         codes = {name: stop(procs[name], 15.0 if name == "recorder" else 5.0)
                  for name in order}
         session.close()
+    plant_status = next((v for k, v in monitor.diagnostics.items() if k.endswith(": plant")),
+                        {})
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
             "timed_out": timed_out, "commands_seen": monitor.commands,
             "lockstep_timeouts": monitor.counter("lockstep_timeouts"),
+            # The plant's own account of its stream (its last diagnostics): what a
+            # recording of the run is checked against.
+            "plant_stream": {k: plant_status[k] for k in ("samples", "first_stamp",
+                                                          "last_stamp", "ack_waits")
+                             if k in plant_status},
             **graph.extra(monitor)}
     return graph.rows(monitor), info
+
+
+def recording_gaps(path: str | Path, plant: dict[str, str], namespace: str, mode: str,
+                   ts: float = 0.002) -> list[str]:
+    """What the bag at ``path`` lacks of the run's samples, one text per topic (empty: it
+    holds them all).
+
+    The plant's topics (encoders, tachometers) must hold every sample the plant says it
+    sent (``plant``: its diagnostics ``samples``, ``first_stamp``, ``last_stamp``),
+    from the first to the last. In lock-step the plant skips none, so the missing stamps
+    are on the grid ``first + k Ts`` and named; in real time (the plant skips samples it
+    could not take in time, ``missed_samples``) the count is compared.
+    """
+    from rotor_bag.figures import named_series
+    from rotor_bag.reader import BagError, read_bag
+
+    try:
+        samples, first, last = (int(plant[k]) for k in ("samples", "first_stamp",
+                                                         "last_stamp"))
+    except (KeyError, ValueError):
+        return ["the plant's account of its samples (its diagnostics) was not seen: the bag "
+                "could not be checked"]
+    try:
+        bag = read_bag(path)
+    except BagError as err:
+        return [f"cannot be read: {err}"]
+    out = [] if bag.complete else [f"not closed: {bag.problem}"]
+    step = round(ts * 1e9)
+    for name in (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS):
+        topic = f"{namespace}/{name}"
+        if name == contract.TOPIC_TACHOMETERS and topic not in bag.types:
+            continue                     # a rig without tachometers
+        try:
+            stamps, _ = named_series(bag, topic)
+        except BagError as err:
+            out.append(f"{topic}: {err}")
+            continue
+        held = {int(x) for x in stamps if first <= int(x) <= last}
+        if len(held) >= samples:
+            continue
+        text = f"{topic} holds {len(held)} of the {samples} samples the plant sent"
+        if mode == "lockstep":
+            # The grid index of each held stamp (rig time: first + k Ts, none skipped).
+            have = {round((x - first) / step) for x in held}
+            runs: list[list[int]] = []
+            for k in sorted(set(range(round((last - first) / step) + 1)) - have):
+                if runs and k == runs[-1][1] + 1:
+                    runs[-1][1] = k
+                else:
+                    runs.append([k, k])
+            named = ", ".join(f"{(first + a * step) * 1e-9:.3f}-{(first + b * step) * 1e-9:.3f}"
+                              f" s ({b - a + 1})" for a, b in runs[:4])
+            text += f"; missing: {named}{', ...' if len(runs) > 4 else ''}"
+        elif held:
+            # Wall-clock stamps: said as time from the plant's first sample.
+            if min(held) > first:
+                text += f"; none in the first {(min(held) - first) * 1e-9:.3f} s"
+            if max(held) < last:
+                text += f"; none in the last {(last - max(held)) * 1e-9:.3f} s"
+        out.append(text)
+    return out
 
 
 # ----------------------------------------------------------------------------- TRMS
@@ -375,6 +449,9 @@ def main(argv: Sequence[str] | None = None) -> None:
                     "bag_review PATH")
     ap.add_argument("--overwrite", action="store_true", help="with --bag: replace an "
                     "existing bag")
+    ap.add_argument("--no-ack", action="store_true", help="with --bag in lock-step: do not "
+                    "make the plant wait for the recorder's acknowledgements (faster; a "
+                    "starved recorder then loses samples, and rig says so)")
     ap.add_argument("--foxglove", metavar="PORT", type=int, nargs="?", const=8765,
                     help="serve the run live to Foxglove (foxglove_bridge) on "
                     "ws://127.0.0.1:PORT (default 8765); layout: config/foxglove_layout.json")
@@ -392,6 +469,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.bag:
         graph.recorder = recorder_proc(args.bag, args.overwrite,
                                        {**graph.run, "mode": args.mode})
+        graph.acked = not args.no_ack
     if args.foxglove is not None:
         graph.others.insert(0, NodeProc("rotor_bag.foxglove_node", None,
                                         {"port": args.foxglove}))
@@ -416,9 +494,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     summary = {**summarize(rows), **info}
     emit_run(args, summary, rows, columns, lambda: text(summary, info), prog="rig")
     recorder_code = info["exit_codes"].get("recorder", 0)
-    if args.bag and recorder_code in (0, -2):
-        sys.stderr.write(f"rig: recorded the run to {args.bag} (review: bag_review "
-                         f"{args.bag})\n")
+    gaps = (recording_gaps(args.bag, info["plant_stream"], graph.namespace, args.mode)
+            if args.bag and recorder_code in (0, -2) else [])
+    if args.bag and recorder_code in (0, -2) and not gaps:
+        sys.stderr.write(f"rig: recorded the run to {args.bag}, every sample the plant sent "
+                         f"(review: bag_review {args.bag})\n")
+    elif gaps:
+        sys.stderr.write(f"rig: the recording is INCOMPLETE: {'; '.join(gaps)} "
+                         f"({args.bag})\n")
     elif args.bag:
         # The run is not what was asked for: its record is incomplete or missing.
         why = ("a write failed (disk full?)" if recorder_code == EXIT_WRITE_FAILED
@@ -435,6 +518,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     if bad:
         sys.stderr.write(f"rig: node exit codes {bad}\n")
         sys.exit(1)
+    if gaps:
+        sys.exit(EXIT_INCOMPLETE_BAG)
 
 
 if __name__ == "__main__":

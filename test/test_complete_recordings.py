@@ -1,0 +1,144 @@
+"""A recorded run is complete or says it is not: ``rig --bag`` checks the bag against
+every sample the plant says it sent (its diagnostics ``samples``, ``first_stamp``,
+``last_stamp``) and exits 3 naming what is missing; in lock-step it makes the plant
+wait for the recorder by default (``lockstep_acked``), so a frozen recorder costs
+time, not samples."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import ROOT, leftover_nodes
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from rotor_bag.writer import BagWriter, QosDescription
+
+# rig's exit code for a bag that lacks samples (rotor_compose.rig.EXIT_INCOMPLETE_BAG).
+EXIT_INCOMPLETE_BAG = 3
+
+
+def recording_gaps(*args, **kwargs) -> list[str]:
+    from rotor_compose.rig import recording_gaps as gaps
+
+    return gaps(*args, **kwargs)
+
+BEST_EFFORT = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+TS_NS = 2_000_000
+
+
+def _enc(k: int, t0: int = 0) -> bytes:
+    m = JointState(name=["pitch", "yaw"], position=[0.0, 0.0])
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(t0 + k * TS_NS, 1_000_000_000)
+    return serialize_message(m)
+
+
+def _bag(path: Path, kept, t0: int = 0) -> Path:
+    w = BagWriter(path)
+    for topic in ("/trms/encoders", "/trms/tachometers"):
+        w.add_topic(topic, "sensor_msgs/msg/JointState", [QosDescription()])
+    for k in kept:
+        for topic in ("/trms/encoders", "/trms/tachometers"):
+            w.write(topic, _enc(k, t0), k, k)
+    w.close()
+    return path
+
+
+def _plant(n: int, t0: int = 0, sent: int | None = None) -> dict[str, str]:
+    return {"samples": str(n if sent is None else sent), "first_stamp": str(t0),
+            "last_stamp": str(t0 + (n - 1) * TS_NS)}
+
+
+def test_a_complete_bag_has_no_gaps(tmp_path) -> None:
+    from rotor_compose import rig
+
+    assert rig.EXIT_INCOMPLETE_BAG == EXIT_INCOMPLETE_BAG
+    assert recording_gaps(_bag(tmp_path / "b", range(500)), _plant(500), "/trms",
+                          "lockstep") == []
+
+
+def test_lockstep_gaps_are_named_at_the_head_inside_and_at_the_tail(tmp_path) -> None:
+    """The issue's bags: one lacked the last 690 samples (ended at 38.618 s instead of
+    39.998 s), one a 5.2 s stretch; a hand-started recorder the first 68."""
+    kept = [k for k in range(68, 1000 - 100) if not 300 <= k < 310]
+    gaps = recording_gaps(_bag(tmp_path / "b", kept), _plant(1000), "/trms", "lockstep")
+    assert len(gaps) == 2                                   # encoders and tachometers
+    assert gaps[0].startswith("/trms/encoders holds 822 of the 1000 samples the plant sent")
+    assert "0.000-0.134 s (68)" in gaps[0]
+    assert "0.600-0.618 s (10)" in gaps[0]
+    assert "1.800-1.998 s (100)" in gaps[0]
+
+
+def test_realtime_gaps_are_counted_against_what_the_plant_sent(tmp_path) -> None:
+    """Real time: the plant skips samples it could not take in time (not the recorder's
+    loss), so the bag is held to the plant's count of samples sent."""
+    t0 = 1_700_000_000_000_000_000
+    skipped = set(range(0, 1000, 50))                      # the plant's missed_samples
+    sent = [k for k in range(1000) if k not in skipped]
+    assert recording_gaps(_bag(tmp_path / "a", sent, t0), _plant(1000, t0, len(sent)),
+                          "/trms", "realtime") == []
+    lost = [k for k in sent if k > 30]
+    gaps = recording_gaps(_bag(tmp_path / "b", lost, t0), _plant(1000, t0, len(sent)),
+                          "/trms", "realtime")
+    assert gaps[0].startswith(f"/trms/encoders holds {len(lost)} of the {len(sent)}")
+    assert "none in the first 0.062 s" in gaps[0]
+
+
+def test_without_the_plants_account_the_bag_is_not_called_complete(tmp_path) -> None:
+    gaps = recording_gaps(_bag(tmp_path / "b", range(10)), {}, "/trms", "lockstep")
+    assert gaps
+    assert "could not be checked" in gaps[0]
+
+
+def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
+                ) -> subprocess.CompletedProcess[str]:
+    """``rig trms --mode lockstep --duration 20 --bag`` with its recorder frozen (SIGSTOP)
+    mid-run until the plant published 3000 samples (three times what its writers keep
+    for a reader) or ``freeze`` s passed."""
+    from rosgraph_msgs.msg import Clock
+
+    ticks: list[Clock] = []
+    ros_node.create_subscription(Clock, "/clock", ticks.append, BEST_EFFORT)
+    rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
+                            "lockstep", "--duration", "20", "--bag", str(tmp_path / "bag"),
+                            *rig_args], env=ros_env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        assert ros_node.spin_until(lambda: len(ticks) > 500 or rig.poll() is not None, 120)
+        pids = [pid for pid, cmd in leftover_nodes(ros_env["ROS_DOMAIN_ID"], with_pid=True)
+                if "rotor_bag.recorder_node" in cmd]
+        assert len(pids) == 1
+        os.kill(pids[0], signal.SIGSTOP)
+        frozen_at = len(ticks)
+        ros_node.spin_until(lambda: len(ticks) - frozen_at > 3000, freeze)
+        os.kill(pids[0], signal.SIGCONT)
+        assert ros_node.spin_until(lambda: rig.poll() is not None, 170)
+    finally:
+        if rig.poll() is None:
+            rig.kill()
+        _, err = rig.communicate(timeout=30)
+    return subprocess.CompletedProcess(rig.args, rig.returncode, "", err)
+
+
+def test_rig_bag_in_lockstep_waits_for_a_frozen_recorder_by_default(ros_env, ros_node,
+                                                                    tmp_path) -> None:
+    """Before: the wait was the plant file's opt-in; by default a frozen recorder lost
+    thousands of samples and rig said "recorded the run", exit 0."""
+    res = _frozen_run(ros_env, ros_node, tmp_path, 8.0)
+    assert res.returncode == 0, res.stderr
+    assert "every sample the plant sent" in res.stderr
+
+
+def test_rig_bag_without_the_wait_names_what_the_bag_lacks_and_exits_3(ros_env, ros_node,
+                                                                       tmp_path) -> None:
+    # Frozen until the plant is surely past its writers' history (a loaded machine runs
+    # lock-step slower).
+    res = _frozen_run(ros_env, ros_node, tmp_path, 60.0, "--no-ack")
+    assert res.returncode == EXIT_INCOMPLETE_BAG, res.stderr
+    assert "the recording is INCOMPLETE: /trms/encoders holds" in res.stderr
+    assert "missing: " in res.stderr
