@@ -43,10 +43,13 @@ DEFAULT_LIMIT = 512 * 2**20         # bytes of one record or one decompressed ch
 MAX_EXPANSION = 200
 #: The default budget of reading and reviewing one bag (docs/recording.md): the
 #: decompressed bytes of all its chunks, its messages, and the wall time of reading and
-#: decoding it. 1 000 000 messages are about 8 minutes of a run at 500 Hz on four
-#: topics; a 1 MB file of 6.7 million empty messages in two 100 MB chunks ran the
-#: review past 300 s at 1.5 GB before there was a message budget.
-DEFAULT_MAX_BYTES = 2**30
+#: decoding it. By default bytes and messages scale with the file, so an honest bag of
+#: any length passes: at most 200x its size decompressed (at least 64 MiB), and 1 000 000
+#: messages or one per byte of the file, whichever is more. A recorded message costs the
+#: file about 53 bytes in zstd (an 8 s TRMS run: 20 168 messages in 1.07 MB), so an hour
+#: at 500 Hz on five topics (9 million messages, about 480 MB) passes; a 1 MB file of 6.7
+#: million empty messages in two 100 MB chunks ran the review past 300 s at 1.5 GB before
+#: there was a message budget.
 DEFAULT_MAX_MESSAGES = 1_000_000
 DEFAULT_MAX_SECONDS = 300.0
 _MIN_BYTES = 64 * 2**20
@@ -72,34 +75,40 @@ class Budget:
 
     Attributes
     ----------
-    max_bytes : int
-        Decompressed bytes of all chunks together; also at most :data:`MAX_EXPANSION`
-        times the file's size (but never less than 64 MiB).
-    max_messages : int
-        Messages in the bag.
+    max_bytes : int or None
+        Decompressed bytes of all chunks together; in any case at most
+        :data:`MAX_EXPANSION` times the file's size (but never less than 64 MiB).
+    max_messages : int or None
+        Messages in the bag; ``None``: :data:`DEFAULT_MAX_MESSAGES` or the file's size in
+        bytes, whichever is more.
     max_seconds : float
         Wall time of reading the bag and decoding its messages [s].
     record_limit : int
         Bytes of one record or one decompressed chunk.
     """
 
-    max_bytes: int = DEFAULT_MAX_BYTES
-    max_messages: int = DEFAULT_MAX_MESSAGES
+    max_bytes: int | None = None
+    max_messages: int | None = None
     max_seconds: float = DEFAULT_MAX_SECONDS
     record_limit: int = DEFAULT_LIMIT
 
     def meter(self, path: Path, size: int) -> Meter:
         """A meter of this budget for the file ``path`` of ``size`` bytes, started now."""
-        return Meter(self, path, min(self.max_bytes, max(_MIN_BYTES, MAX_EXPANSION * size)))
+        messages = (self.max_messages if self.max_messages is not None
+                    else max(DEFAULT_MAX_MESSAGES, size))
+        cap = max(_MIN_BYTES, MAX_EXPANSION * size)
+        return Meter(self, path, cap if self.max_bytes is None else min(self.max_bytes, cap),
+                     messages)
 
 
 class Meter:
     """What is left of a :class:`Budget` while one bag is read and decoded."""
 
-    def __init__(self, budget: Budget, path: Path, max_bytes: int) -> None:
+    def __init__(self, budget: Budget, path: Path, max_bytes: int, max_messages: int) -> None:
         self.budget = budget
         self.path = path
         self.max_bytes = max_bytes
+        self.max_messages = max_messages
         self.bytes = 0
         self.messages = 0
         self.deadline = time.monotonic() + budget.max_seconds
@@ -110,16 +119,17 @@ class Meter:
         self.bytes += size
         if self.bytes > self.max_bytes:
             raise BudgetError(f"'{self.path}': its chunks declare more than {self.max_bytes} "
-                              f"bytes uncompressed ({MAX_EXPANSION}x the file's size, at "
-                              f"most --max-bytes {self.budget.max_bytes}; refused: a "
-                              "decompression bomb?)")
+                              f"bytes uncompressed (the budget: {MAX_EXPANSION}x the "
+                              "file's size, or --max-bytes; refused: a decompression "
+                              "bomb?)")
 
     def take_message(self) -> None:
         """Account for one message."""
         self.messages += 1
-        if self.messages > self.budget.max_messages:
-            raise BudgetError(f"'{self.path}': more than {self.budget.max_messages} messages "
-                              "(the budget, --max-messages; refused)")
+        if self.messages > self.max_messages:
+            raise BudgetError(f"'{self.path}': more than {self.max_messages} messages "
+                              "(the budget: --max-messages, by default 1000000 or one per "
+                              "byte of the file; refused)")
         if not self.messages % _TIME_EVERY:
             self.check_time()
 
@@ -133,11 +143,12 @@ class Meter:
 
 def add_budget_arguments(ap: argparse.ArgumentParser) -> None:
     """The budget's options of a bag tool's command line (``bag_review``, ``bag_repair``)."""
-    ap.add_argument("--max-messages", type=int, default=DEFAULT_MAX_MESSAGES, metavar="N",
-                    help=f"refuse a bag of more messages (default {DEFAULT_MAX_MESSAGES})")
-    ap.add_argument("--max-bytes", type=int, default=DEFAULT_MAX_BYTES, metavar="B",
-                    help=f"refuse a bag whose chunks inflate to more bytes (default "
-                    f"{DEFAULT_MAX_BYTES}; also at most {MAX_EXPANSION}x the file's size)")
+    ap.add_argument("--max-messages", type=int, default=None, metavar="N",
+                    help=f"refuse a bag of more messages (default {DEFAULT_MAX_MESSAGES} or "
+                    "one per byte of the file, whichever is more)")
+    ap.add_argument("--max-bytes", type=int, default=None, metavar="B",
+                    help=f"refuse a bag whose chunks inflate to more bytes (in any case at "
+                    f"most {MAX_EXPANSION}x the file's size, at least 64 MiB)")
     ap.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS, metavar="S",
                     help=f"refuse a bag not read and decoded within S s (default "
                     f"{DEFAULT_MAX_SECONDS:g})")
@@ -153,9 +164,11 @@ def budget_of(args: argparse.Namespace) -> Budget:
     """
     budget = Budget(max_bytes=args.max_bytes, max_messages=args.max_messages,
                     max_seconds=args.max_seconds)
-    if budget.max_bytes <= 0 or budget.max_messages <= 0 or not budget.max_seconds > 0:
+    messages = budget.max_messages
+    if any(n is not None and n <= 0 for n in (budget.max_bytes, messages)) \
+            or not budget.max_seconds > 0:
         raise BagError(f"budget --max-bytes {budget.max_bytes}, --max-messages "
-                       f"{budget.max_messages}, --max-seconds {budget.max_seconds:g}: "
+                       f"{messages}, --max-seconds {budget.max_seconds:g}: "
                        "expected positive numbers")
     return budget
 
@@ -217,9 +230,18 @@ def _inflate(chunk: Chunk) -> bytes:
             if not piece:
                 break
             data += piece
+    elif chunk.compression == "lz4":
+        # rosbag2's other MCAP compression; as for zstd, never more than declared + 1.
+        import lz4.frame
+
+        try:
+            data = lz4.frame.LZ4FrameDecompressor().decompress(bytes(chunk.data),
+                                                               max_length=size + 1)
+        except RuntimeError as err:       # lz4 reports a corrupt frame so
+            raise _damaged(f"a chunk's lz4 frame does not decode ({err})") from err
     else:
         raise BagError(f"chunk compression {brief(chunk.compression)} is not supported "
-                       "(zstd or none; the recorder writes zstd)")
+                       "(zstd, lz4 or none; the recorder writes zstd)")
     if len(data) != size:
         raise _damaged(f"a chunk declares {size} bytes uncompressed and inflates to "
                        f"{'more' if len(data) > size else len(data)}")

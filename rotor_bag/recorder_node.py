@@ -58,8 +58,14 @@ from rotor_ros.qos import contract_qos
 from rotor_ros.runner import init_or_report
 
 # Shutdown: keep taking messages until none came for _QUIET s (at most _DRAIN_MAX s).
+# The readers may hold a backlog of up to their depth (20000) per topic that the plant
+# already counts as delivered (acknowledged: lock-step waits for that, not for the disk).
+# At 5 s a recorder that had been starved of CPU or frozen left part of it behind (a
+# frozen-recorder run at load 10 lost 427 of 10000 encoder samples with every one
+# acknowledged); rig stops the recorder last, when nothing new comes, so the quiet rule
+# ends the drain and the cap only bounds a publisher that never stops.
 _QUIET = 0.3
-_DRAIN_MAX = 5.0
+_DRAIN_MAX = 60.0
 
 
 @dataclass(frozen=True)

@@ -217,7 +217,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     finally:
         # The recorder last: it records the others' last words.
         order = sorted(procs, key=lambda name: name == "recorder")
-        codes = {name: stop(procs[name], 15.0 if name == "recorder" else 5.0)
+        codes = {name: stop(procs[name], 75.0 if name == "recorder" else 5.0)
                  for name in order}
         session.close()
     plant_status = next((v for k, v in monitor.diagnostics.items() if k.endswith(": plant")),

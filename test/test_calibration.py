@@ -204,7 +204,7 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
     # the model's defaults for what it does not name.
     (tmp_path / "typo.yaml").write_text("/**:\n  ros__parameters:\n    model: {k_fv: abc}\n",
                                         encoding="utf-8")
-    for wrong, why in (("tsmc.yaml", "'estimator.[a-z_]+' is not a parameter of trms_node"),
+    for wrong, why in (("tsmc.yaml", "'[a-z_]+\\.[a-z_]+' is not a parameter of trms_node"),
                        ("heli3dof.yaml", "'constants.J_eps' is not a parameter of trms_node"),
                        (str(tmp_path / "typo.yaml"), "'model.k_fv' = 'abc': expected")):
         path = wrong if "/" in wrong else str(default_config(wrong))

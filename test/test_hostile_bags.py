@@ -35,6 +35,9 @@ from rotor_bag.reader import read_bag
 from rotor_bag.writer import BagWriter, QosDescription
 from rotor_control.tsmc.node import STATE_NAMES
 
+# Most cases run the tools as commands, for their exit codes and their peak RSS.
+pytestmark = pytest.mark.process
+
 PEAK = ("import resource, runpy, sys\n"
         "sys.argv = sys.argv[1:]\n"
         "try:\n    runpy.run_module(sys.argv[0], run_name='__main__')\n"
@@ -177,6 +180,47 @@ def test_the_budget_bounds_messages_not_only_bytes(tmp_path) -> None:
     assert "more than 100000 messages" in one_line(err)
     _, _, _, baseline = tool("rotor_bag.review", str(write_run(tmp_path / "ok.mcap")))
     assert rss_kib < baseline + 64 * 1024
+
+
+def test_the_default_budget_scales_with_the_file() -> None:
+    """An honest bag of any length passes the default: messages are 1 000 000 or one per
+    byte of the file, decompressed bytes 200x the file (a recorded message costs about 53
+    bytes of file); a set budget is what it says."""
+    from rotor_bag.reader import Budget
+
+    small, hour = Budget().meter(Path("a.mcap"), 10), Budget().meter(Path("b.mcap"), 480e6)
+    assert (small.max_messages, small.max_bytes) == (1_000_000, 64 * 2**20)
+    assert (hour.max_messages, hour.max_bytes) == (480e6, 200 * 480e6)
+    set_ = Budget(max_messages=10, max_bytes=2**20).meter(Path("c.mcap"), 480e6)
+    assert (set_.max_messages, set_.max_bytes) == (10, 2**20)
+
+
+def test_lz4_chunks_are_read_within_their_declared_size(tmp_path) -> None:
+    """rosbag2's other MCAP compression reads as zstd does; a chunk that inflates to more
+    than it declares is damaged, never inflated further."""
+    import lz4.frame
+    from mcap.exceptions import McapError
+
+    from rotor_bag.reader import _inflate
+
+    path = write_run(tmp_path / "zstd.mcap")
+    lz4_path = tmp_path / "lz4.mcap"
+    reference = read_bag(path)
+    with open(lz4_path, "wb") as f:
+        w = Writer(f, chunk_size=4096, compression=CompressionType.LZ4)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
+                                full_definition("sensor_msgs/msg/JointState").encode())
+        ids = {t: w.register_channel(t, "cdr", sid) for t in reference.messages}
+        for topic, msgs in reference.messages.items():
+            for log, pub, data in msgs:
+                w.add_message(ids[topic], log_time=log, publish_time=pub, data=data)
+        w.finish()
+    assert read_bag(lz4_path).messages == reference.messages
+    big = lz4.frame.compress(bytes(10_000))
+    with pytest.raises(McapError, match="declares 100 bytes uncompressed and inflates to more"):
+        _inflate(Chunk(message_start_time=0, message_end_time=0, uncompressed_size=100,
+                       uncompressed_crc=0, compression="lz4", data=big))
 
 
 def test_the_budget_bounds_time_and_bytes(tmp_path) -> None:
