@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 from mcap.reader import make_reader
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -85,7 +86,15 @@ def test_a_full_disk_stops_the_recorder_with_one_line(how, ros_env, ros_node,
             while rec.poll() is None and k < 200_000:
                 msg = _joint(k)
                 msg.name = [f"{k * 7919:x}" * 8, str(k)]
-                pub.publish(msg)
+                try:
+                    pub.publish(msg)
+                except RCLError:
+                    # A reliable writer whose history is full of samples the starved
+                    # recorder has not acknowledged refuses after its blocking time (seen
+                    # beside two CPU hogs): this probe waits and goes on; the recorder's
+                    # exit is the test's point.
+                    ros_node.spin_until(lambda: rec.poll() is not None, 0.05)
+                    continue
                 k += 1
                 if k % 50 == 0:
                     ros_node.spin_until(lambda: rec.poll() is not None, 0.01)
