@@ -1,6 +1,8 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Fast DDS participant profile used by `rig`, `make demo` and the tests
-     (FASTDDS_DEFAULT_PROFILES_FILE). The default initial announcements (5 every
+<!-- Fast DDS participant profile used by `rig` (FASTDDS_DEFAULT_PROFILES_FILE) when a
+     discovery range other than LOCALHOST is set, such as SUBNET to reach a rig on
+     another computer; with LOCALHOST (the default) config/fastdds_localhost.xml, which
+     has these settings and a loopback-only UDP transport, is used instead. The default initial announcements (5 every
      100 ms, then every 3 s) make late-joining processes wait up to ~3 s for each
      other; announcing 20 times every 50 ms brings discovery under a second.
      Writers heartbeat every 0.1 s instead of Fast DDS's 3 s: a reliable reader asks for

@@ -65,13 +65,43 @@ def ros_value(value: Any) -> str:
 
 
 def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment for the graph's processes: localhost discovery, fast announcements."""
+    """Environment for a graph's processes: discovery on this host only over UDP on
+    127.0.0.1, fast announcements, 0.1 s writer heartbeats.
+
+    What the caller set is kept, with one translation. Unless a Fast DDS profile file is
+    set, discovery range LOCALHOST (the default) becomes the profile
+    ``config/fastdds_localhost.xml`` with the range SYSTEM_DEFAULT: under LOCALHOST
+    rmw_fastrtps puts in Fast DDS's shared-memory transport whatever the profile says, and
+    that transport can leave a process restarted after a SIGKILL matched but deaf
+    (eProsima/Fast-DDS#5053). Another range (SUBNET, to reach a rig on another computer)
+    keeps the fast-discovery profile without transports of its own.
+
+    Parameters
+    ----------
+    base : dict, optional
+        Environment to start from; ``os.environ`` by default.
+
+    Returns
+    -------
+    dict
+        A new environment (``base`` is not changed).
+    """
     env = dict(os.environ if base is None else base)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE",
-                   str(default_config("fastdds_fast_discovery.xml")))
+    if env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    elif env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(default_config("fastdds_localhost.xml"))
+    else:
+        env["FASTDDS_DEFAULT_PROFILES_FILE"] = str(
+            default_config("fastdds_fast_discovery.xml"))
     return env
+
+
+# What decides how a process's participants meet the graph's (read when rclpy starts).
+TRANSPORT_KEYS = ("RMW_IMPLEMENTATION", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                  "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 def node_command(module: str, params_file: Path | None, overrides: dict[str, Any]) -> list[str]:
@@ -144,6 +174,9 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     # ROS only here, where the graph is watched: building and summarising a run need none.
     from rotor_compose.monitor_node import MonitorSession
 
+    # The monitor's participant lives in this process: it must meet the graph as its
+    # processes do (Fast DDS reads these when the process's first participant starts).
+    os.environ.update({k: env[k] for k in TRANSPORT_KEYS if k in env})
     session = MonitorSession(int(env.get("ROS_DOMAIN_ID", "0")), graph.namespace,
                              graph.topics)
     monitor = session.monitor

@@ -36,6 +36,7 @@ from typing import Any
 import pytest
 
 from rotor_compose.processes import stop as stop_process
+from rotor_compose.rig import TRANSPORT_KEYS, graph_env
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
@@ -46,6 +47,14 @@ DOMAIN_LOCKS = Path(os.environ.get("ROTOR_RIG_DOMAIN_LOCKS", "/tmp/rotor_rig_dom
 # Fixtures that put a test on a ROS graph (marker dds) or start processes (marker process).
 DDS_FIXTURES = frozenset({"ros_env", "procs", "ros_node"})
 PROCESS_FIXTURES = frozenset({"colcon_install", "recorded_runs"})
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Every graph of the run, in-process participants too, meets on this host only and as
+    ``rig`` sets it up (whatever discovery settings the shell has)."""
+    outside = {k: v for k, v in os.environ.items() if k not in TRANSPORT_KEYS}
+    transport = graph_env(outside)
+    os.environ.update({k: transport[k] for k in TRANSPORT_KEYS})
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -141,9 +150,6 @@ def ros_env(tmp_path: Path) -> Iterator[dict[str, str]]:
     domain, fd = claim_domain()
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
-               FASTDDS_DEFAULT_PROFILES_FILE=str(CONFIG / "fastdds_fast_discovery.xml"),
                ROS_LOG_DIR=str(tmp_path / "roslog"),
                PYTHONUNBUFFERED="1")
     try:
@@ -273,9 +279,7 @@ class RecordedRun:
 
 def _record(rig: str, folder: Path) -> RecordedRun:
     domain, fd = claim_domain()
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               RMW_IMPLEMENTATION="rmw_fastrtps_cpp", PYTHONUNBUFFERED="1",
-               FASTDDS_DEFAULT_PROFILES_FILE=str(CONFIG / "fastdds_fast_discovery.xml"),
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1",
                ROS_LOG_DIR=str(folder / "roslog"))
     bag = folder / "rig"
     try:

@@ -151,7 +151,7 @@ def test_colcon_layout_is_what_ros2_run_executes(colcon_install: Path) -> None:
     share = colcon_install / "rotor_plant" / "share"
     assert (share / "ament_index" / "resource_index" / "packages" / "rotor_plant").is_file()
     for name in ("trms.yaml", "tsmc.yaml", "tsmc_paper.yaml", "mfc_paper.yaml",
-                 "trms_scenarios.yaml", "fastdds_fast_discovery.xml",
+                 "trms_scenarios.yaml", "fastdds_fast_discovery.xml", "fastdds_localhost.xml",
                  "heli3dof.yaml", "mfc.yaml", "rls.yaml", "heli3dof_scenarios.yaml",
                  "foxglove_layout.json", "trms_udp.yaml"):
         assert (share / "rotor_plant" / "config" / name).is_file(), name

@@ -139,15 +139,9 @@ def test_runtime_parameter_changes_are_refused(procs, ros_node) -> None:
     assert fut.result().values[0].double_value == pytest.approx(0.405)
 
 
-# A known hole, not yet closed: with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps
-# adds its shared-memory transport (a UDP-only profile is overridden: seen on /dev/shm), and
-# a process started again after a SIGKILL on SHM can match and receive nothing
-# (eProsima/Fast-DDS#5053, #5469, open). In the full suite on two xdist workers a restarted
-# tsmc_node got no sample in 110 s while the plant published, in 3 of 3 runs (a rerun did
-# not help); alone and serially the test passed. Expected to fail until the graph runs
-# without SHM (the team's note of session 9); it still runs, and a pass shows as XPASS.
-@pytest.mark.xfail(reason="Fast DDS SHM: a process restarted after SIGKILL may receive "
-                   "nothing (eProsima/Fast-DDS#5053)", strict=False)
+# The graph runs without Fast DDS's shared-memory transport (config/fastdds_localhost.xml):
+# over SHM a process restarted after a SIGKILL matched and received nothing, 3 runs of 3 in
+# the two-worker full suite (eProsima/Fast-DDS#5053); test_transport checks the set-up.
 @pytest.mark.slow
 def test_killing_and_restarting_nodes(procs, ros_node, tmp_path: Path) -> None:
     """Controller killed: the watchdog stops the motors; restarted: control resumes.
