@@ -261,7 +261,8 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
             # The plant's own account of its stream (its last diagnostics): what a
             # recording of the run is checked against.
             "plant_stream": {k: plant_status[k] for k in ("samples", "first_stamp",
-                                                          "last_stamp", "ack_waits")
+                                                          "last_stamp", "ack_waits",
+                                                          "finished", "error")
                              if k in plant_status},
             **graph.extra(monitor)}
     return graph.rows(monitor), info
@@ -274,7 +275,9 @@ def recording_gaps(path: str | Path, plant: dict[str, str], namespace: str, mode
 
     The plant's topics (encoders, tachometers) must hold every sample the plant says it
     sent (``plant``: its diagnostics ``samples``, ``first_stamp``, ``last_stamp``),
-    from the first to the last. In lock-step the plant skips none, so the missing stamps
+    from the first to the last. Only the plant's last word counts (``finished`` true, or
+    an ``error``): an earlier message undercounts, and a bag checked against it would be
+    said to lack samples it holds. In lock-step the plant skips none, so the missing stamps
     are on the grid ``first + k Ts`` and named; in real time (the plant skips samples it
     could not take in time, ``missed_samples``) the count is compared.
     """
@@ -287,6 +290,9 @@ def recording_gaps(path: str | Path, plant: dict[str, str], namespace: str, mode
     except (KeyError, ValueError):
         return ["the plant's account of its samples (its diagnostics) was not seen: the bag "
                 "could not be checked"]
+    if plant.get("finished") != "true" and "error" not in plant:
+        return [f"the plant's final account of its samples (its last diagnostics) was not "
+                f"seen, only one of {samples} samples: the bag could not be checked"]
     try:
         bag = read_bag(path)
     except BagError as err:

@@ -13,6 +13,13 @@ applied one sample late and the run left ``rotor_sim``'s rows at 0.2 s.
 :class:`LinkGate` is what each node of such a link does instead: it subscribes the
 samples (which the plant waits for) only once each of its writers on the link is
 matched by the peer (a node known by another topic it has), or after ``timeout`` s.
+
+The controller's own answer has the same race: the plant starts once the controller's
+readers of its samples are matched, and the controller's command writer may match the
+plant's reader only later, so the first answer reached nobody and the plant waited its
+``lockstep_timeout`` for it (10 s at load 7, then the run was one sample late). Each of
+our controllers therefore gates its samples on :data:`PLANT_LINK` too
+(:class:`PlantLinkParams`).
 """
 
 from __future__ import annotations
@@ -25,11 +32,29 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy
 
+from rotor_base import contract
+from rotor_base.paramspec import spec
+
 # Checks of the links [s], and how many consecutive ones must pass: a match seen once
 # may still be settling (as the plant's own wait for its controller).
 _PERIOD = 0.01
 _STEADY = 3
 _LOG_PERIOD = 2.0
+
+
+@dataclass(frozen=True)
+class PlantLinkParams:
+    """How long a controller waits for its command writer to reach the plant."""
+
+    plant_link_timeout: float = spec(
+        5.0, "wall seconds a controller waits, before it subscribes the samples, until "
+        "the plant (the publisher of encoders) subscribes its motor_voltage and the match "
+        "is made; then it joins anyway, with a warning (no plant: a bag replay)",
+        low=0.0, high=600.0)
+
+
+# The topic that names the plant: its publisher is the plant, and only it.
+PLANT_LINK = contract.TOPIC_ENCODERS
 
 
 def fqn(namespace: str, name: str) -> str:

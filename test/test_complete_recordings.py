@@ -6,17 +6,19 @@ time, not samples."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
-from conftest import ROOT, leftover_nodes
+from conftest import ROOT, leftover_nodes, run_cli
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
+from rotor_bag.review import main as review_main
 from rotor_bag.writer import BagWriter, QosDescription
 
 # rig's exit code for a bag that lacks samples (rotor_compose.rig.EXIT_INCOMPLETE_BAG).
@@ -50,8 +52,9 @@ def _bag(path: Path, kept, t0: int = 0) -> Path:
 
 
 def _plant(n: int, t0: int = 0, sent: int | None = None) -> dict[str, str]:
+    """The plant's last word on a run of ``n`` sample instants (``sent`` of them sent)."""
     return {"samples": str(n if sent is None else sent), "first_stamp": str(t0),
-            "last_stamp": str(t0 + (n - 1) * TS_NS)}
+            "last_stamp": str(t0 + (n - 1) * TS_NS), "finished": "true"}
 
 
 def test_a_complete_bag_has_no_gaps(tmp_path) -> None:
@@ -95,6 +98,20 @@ def test_without_the_plants_account_the_bag_is_not_called_complete(tmp_path) -> 
     assert "could not be checked" in gaps[0]
 
 
+def test_a_stale_account_is_not_taken_for_the_plants_last_word(tmp_path) -> None:
+    """A diagnostics message from mid-run (1244 samples of a run that sent 10000 went
+    missing as the last one rig saw) would have the full bag called short of samples."""
+    bag = _bag(tmp_path / "b", range(1000))
+    stale = dict(_plant(1000, sent=244), finished="false")
+    gaps = recording_gaps(bag, stale, "/trms", "lockstep")
+    assert len(gaps) == 1
+    assert "final account" in gaps[0]
+    assert "could not be checked" in gaps[0]
+    # A plant that failed says so in its last word: that account is final.
+    failed = dict(_plant(1000), finished="false", error="sample loop failed")
+    assert recording_gaps(bag, failed, "/trms", "lockstep") == []
+
+
 def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
                 ) -> subprocess.CompletedProcess[str]:
     """``rig trms --mode lockstep --duration 20 --bag`` with its recorder frozen (SIGSTOP)
@@ -116,7 +133,9 @@ def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
         os.kill(pids[0], signal.SIGSTOP)
         frozen_at = len(ticks)
         ros_node.spin_until(lambda: len(ticks) - frozen_at > 3000, freeze)
+        state = Path(f"/proc/{pids[0]}/stat").read_text().rsplit(")", 1)[1].split()[0]
         os.kill(pids[0], signal.SIGCONT)
+        assert state == "T"                                  # it was frozen all along
         assert ros_node.spin_until(lambda: rig.poll() is not None, 170)
     finally:
         if rig.poll() is None:
@@ -127,11 +146,23 @@ def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
 
 def test_rig_bag_in_lockstep_waits_for_a_frozen_recorder_by_default(ros_env, ros_node,
                                                                     tmp_path) -> None:
-    """Before: the wait was the plant file's opt-in; by default a frozen recorder lost
-    thousands of samples and rig said "recorded the run", exit 0."""
+    """SIGSTOP of the recorder mid-run for up to 8 s. Lock-step outruns the plant's writer
+    history (contract.PUBLISHER_DEPTH samples) within seconds, and the bag lost the rest:
+    before, the wait was the plant file's opt-in, and by default a frozen recorder lost
+    thousands of samples while rig said "recorded the run", exit 0. Now the plant waits for
+    its readers' acknowledgements before it is four fifths of its history ahead; after
+    SIGCONT the run goes on and the bag holds every sample of every topic, as rig says."""
     res = _frozen_run(ros_env, ros_node, tmp_path, 8.0)
     assert res.returncode == 0, res.stderr
     assert "every sample the plant sent" in res.stderr
+    review = run_cli(review_main, str(tmp_path / "bag"), "--json")
+    assert review.returncode == 0, review.stderr
+    topics = json.loads(review.stdout)["topics"]
+    for topic in ("/trms/encoders", "/trms/tachometers", "/trms/motor_voltage",
+                  "/trms/tsmc_state", "/clock"):
+        assert topics[topic]["count"] == 10000, topic
+    for topic in ("/trms/encoders", "/trms/tachometers", "/trms/tsmc_state", "/clock"):
+        assert topics[topic]["lost_samples"] == 0, topic
 
 
 def test_rig_bag_without_the_wait_names_what_the_bag_lacks_and_exits_3(ros_env, ros_node,

@@ -36,7 +36,7 @@ from rotor_base.stamps import msg_ns, stamp_seconds
 from rotor_control.mfc.controller import MfcController, MfcOutput, MfcParams
 from rotor_control.mfc.estimates import EstimateInbox, MfcNodeParams
 from rotor_ros.diagnostics import controller_diagnostics
-from rotor_ros.links import Link, LinkGate
+from rotor_ros.links import PLANT_LINK, Link, LinkGate, PlantLinkParams
 from rotor_ros.messages import joint_state
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
@@ -74,9 +74,9 @@ class MfcNode(Node):
         c = contract.HELI3DOF
         super().__init__("mfc_node", namespace=c.namespace,
                          automatically_declare_parameters_from_overrides=True)
-        self.node_params, self.params, sched, self.age = declare_and_load(
+        self.node_params, self.params, sched, self.age, link = declare_and_load(
             self, [(MfcNodeParams, ""), (MfcParams, ""), (SchedParams, ""),
-                   (SampleAgeParams, "")])
+                   (SampleAgeParams, ""), (PlantLinkParams, "")])
         self.ctrl = MfcController(self.params)
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
                        "guarded_samples": 0, "estimates_used": 0, "estimates_rejected": 0,
@@ -95,17 +95,18 @@ class MfcNode(Node):
         # Samples held in lock-step until the identifier has spoken, and since when.
         self.held: deque[JointState] = deque()
         self.held_since: float | None = None
-        self.gate: LinkGate | None = None
+        # The plant must have our answers from the first one on, and with
+        # wait_for_estimates the identifier too, or its verdicts stall (rotor_ros.links):
+        # join the run (subscribe the samples, which the plant waits for) only once
+        # motor_voltage reaches the plant and mfc_state the identifier.
+        links = [Link(self.pub_cmd, PLANT_LINK)]
         if self.inbox.wait:
             self.create_timer(0.05, self._check_wait)
-            # The identifier must have our answers from the first one on, or its verdicts
-            # stall (rotor_ros.links): join the run (subscribe the samples, which the
-            # plant waits for) only once mfc_state reaches it.
-            self.gate = LinkGate(self, [Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES)],
-                                 self.node_params.estimate_wait_timeout,
-                                 lambda: self._subscribe_samples(qos))
-        else:
-            self._subscribe_samples(qos)
+            links.append(Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES))
+        self.gate = LinkGate(self, links,
+                             max(link.plant_link_timeout, self.node_params.estimate_wait_timeout)
+                             if self.inbox.wait else link.plant_link_timeout,
+                             lambda: self._subscribe_samples(qos))
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
@@ -197,7 +198,7 @@ class MfcNode(Node):
     def _publish_diagnostics(self) -> None:
         values = {k: str(v) for k, v in self.counts.items()}
         values.update(status=self.last_status, scheduling=self.scheduling)
-        if self.gate is not None and not self.gate.joined:
+        if not self.gate.joined:
             values["waiting_for"] = self.gate.waiting_for
         values.update({f"p{i + 1}": repr(v) for i, v in enumerate(self.ctrl.p)})
         self.pub_diag.publish(controller_diagnostics(self, "mfc", self.last_sample,

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -27,6 +28,7 @@ from rotor_base.staleness import SampleAgeParams, is_stale
 from rotor_base.stamps import msg_seconds
 from rotor_control.tsmc.controller import TsmcController, TsmcOutput, TsmcParams
 from rotor_ros.diagnostics import controller_diagnostics
+from rotor_ros.links import PLANT_LINK, Link, LinkGate, PlantLinkParams
 from rotor_ros.messages import joint_state
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
@@ -55,8 +57,9 @@ class TsmcNode(Node):
         c = contract.TRMS
         super().__init__("tsmc_node", namespace=c.namespace,
                          automatically_declare_parameters_from_overrides=True)
-        self.params, sched, self.age = declare_and_load(
-            self, [(TsmcParams, ""), (SchedParams, ""), (SampleAgeParams, "")])
+        self.params, sched, self.age, link = declare_and_load(
+            self, [(TsmcParams, ""), (SchedParams, ""), (SampleAgeParams, ""),
+                   (PlantLinkParams, "")])
         self.ctrl = TsmcController(self.params)
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
                        "unpaired_samples": 0, "stale_samples": 0}
@@ -68,8 +71,10 @@ class TsmcNode(Node):
                                              pub_qos)
         self.pub_state = self.create_publisher(JointState, TOPIC_STATE, pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
-        self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
-        self.create_subscription(JointState, contract.TOPIC_TACHOMETERS, self._on_tacho, qos)
+        # The plant must have our answers from the first one on (rotor_ros.links): take
+        # the samples (which the plant waits for) only once motor_voltage reaches it.
+        self.gate = LinkGate(self, [Link(self.pub_cmd, PLANT_LINK)], link.plant_link_timeout,
+                             lambda: self._subscribe_samples(qos))
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
@@ -78,6 +83,10 @@ class TsmcNode(Node):
             "TSMC controller up, waiting for samples on "
             f"{self.resolve_topic_name(contract.TOPIC_ENCODERS)} and "
             f"{self.resolve_topic_name(contract.TOPIC_TACHOMETERS)}")
+
+    def _subscribe_samples(self, qos: QoSProfile) -> None:
+        self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
+        self.create_subscription(JointState, contract.TOPIC_TACHOMETERS, self._on_tacho, qos)
 
     def _on_encoders(self, msg: JointState) -> None:
         if self._enc is not None:
@@ -129,6 +138,8 @@ class TsmcNode(Node):
     def _publish_diagnostics(self) -> None:
         values = {k: str(v) for k, v in self.counts.items()}
         values.update(status=self.last_status, scheduling=self.scheduling)
+        if not self.gate.joined:
+            values["waiting_for"] = self.gate.waiting_for
         self.pub_diag.publish(controller_diagnostics(self, "tsmc", self.last_sample,
                                                      self.last_status, values))
 
