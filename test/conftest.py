@@ -206,12 +206,16 @@ def ros_node(ros_env: dict[str, str]):
     """An rclpy node in the test process on the test's domain, with a spin helper."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("test_probe", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
+    # The probe is a witness of 1000 messages/s and more: the EventsExecutor (as rig's
+    # monitor) takes them at a third of the SingleThreadedExecutor's CPU (4.0 s against
+    # 1.3 s for a 6 s plant run here), which a loaded suite is short of; a witness that
+    # lags more than its readers' depth loses messages the plant's readers all have.
+    executor = EventsExecutor(context=ctx)
     executor.add_node(node)
 
     def spin_until(cond: Callable[[], bool], timeout: float) -> bool:
