@@ -19,8 +19,8 @@ from typing import Any
 import common  # noqa: F401 (puts the checkout on sys.path, as every benchmark)
 
 from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
 from rotor_compose import calib_check, calibrate
-from rotor_compose.analysis import default_config
 from rotor_compose.calib_file import write_calibrated
 from rotor_compose.scenarios import Scenario, load_scenarios, pick
 

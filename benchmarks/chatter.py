@@ -39,8 +39,8 @@ from common import emit
 
 from rotor_base.metrics import chatter_summary
 from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
 from rotor_compose import heli_loop, trms_loop
-from rotor_compose.analysis import default_config
 from rotor_compose.scenarios import load_scenarios, pick
 
 # Issue 27: the command while the beam recovers. Each candidate's overrides are on

@@ -13,8 +13,8 @@ import numpy as np
 from common import emit
 
 from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
 from rotor_compose import montecarlo as mc
-from rotor_compose.analysis import default_config
 from rotor_compose.scenarios import load_scenarios, pick
 
 

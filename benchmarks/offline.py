@@ -16,7 +16,7 @@ import numpy as np
 from common import best_of, emit
 
 from rotor_base.paramspec import load_ros_params
-from rotor_compose.analysis import default_config
+from rotor_base.resources import default_config
 from rotor_compose.heli_loop import run_closed_loop as heli_run
 from rotor_compose.heli_loop import setup_run as heli_setup
 from rotor_compose.scenarios import load_scenarios, pick

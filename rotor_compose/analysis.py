@@ -27,6 +27,7 @@ import numpy as np
 
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import build, load_ros_params, split_params
+from rotor_base.resources import default_config
 from rotor_compose.heli_analysis import (
     format_heli,
     generated_from,
@@ -45,19 +46,6 @@ from rotor_plant.trms.model import (
     zero_dynamics_jacobian,
 )
 from rotor_plant.trms.rig import TrmsRigParams
-
-
-def default_config(name: str) -> Path:
-    """Path of a shipped config file: the source tree's, else the installed share/."""
-    here = Path(__file__).resolve().parent.parent / "config" / name
-    if here.exists():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory("rotor_plant")) / "config" / name
-    except (ImportError, LookupError) as err:
-        raise ConfigError(f"config file '{name}' not found in the source tree or the "
-                          "installed package share") from err
 
 
 def load_trms_params(path: str | Path | None = None) -> TrmsRigParams:

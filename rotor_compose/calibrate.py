@@ -26,7 +26,7 @@ import numpy as np
 from rotor_bag.metadata import project_version
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
-from rotor_compose.analysis import default_config
+from rotor_base.resources import default_config
 from rotor_compose.calib_data import CalibrationDataError, file_digest, load_record
 from rotor_compose.calib_file import write_calibrated
 from rotor_compose.calib_fit import FitResult

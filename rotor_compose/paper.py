@@ -31,7 +31,7 @@ from rotor_bag import paper_plots as pp
 from rotor_bag.figures import review
 from rotor_bag.plot import run_series
 from rotor_bag.reader import BagError, read_bag
-from rotor_compose.analysis import default_config
+from rotor_base.resources import default_config
 
 
 @dataclass(frozen=True)

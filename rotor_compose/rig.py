@@ -36,9 +36,9 @@ from rotor_bag.writer import EXIT_WRITE_FAILED
 from rotor_base import contract
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
 from rotor_compose import heli_loop, trms_loop
-from rotor_compose.analysis import default_config
 from rotor_compose.heli_report import format_heli_summary
 from rotor_compose.processes import stop
 from rotor_compose.sim import add_run_arguments, emit_run, format_summary, scenario_for

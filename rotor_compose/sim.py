@@ -26,9 +26,9 @@ import numpy as np
 
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
 from rotor_base.vocabulary import format_figures
 from rotor_compose import heli_loop, trms_loop
-from rotor_compose.analysis import default_config
 from rotor_compose.heli_report import format_comparison, format_heli_summary
 from rotor_compose.scenarios import Scenario, load_scenarios, pick
 

@@ -23,7 +23,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from rotor_compose.analysis import default_config
+from rotor_base.resources import default_config
 from rotor_compose.processes import stop
 
 

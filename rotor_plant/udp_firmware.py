@@ -40,6 +40,7 @@ import yaml
 from rotor_base.bounded import load_yaml
 from rotor_base.errors import ConfigError, FrameError
 from rotor_base.paramspec import build, load_ros_params, split_params
+from rotor_base.resources import default_config
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_plant import udp_frames as uf
 from rotor_plant.driver_kit import Sample
@@ -389,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
               ">= 0", file=sys.stderr)
         return 2
     try:
-        hw, priority = make_hardware(load_params(args.params_file or _default_file(),
+        hw, priority = make_hardware(load_params(args.params_file or default_config("trms.yaml"),
                                                  args.overrides))
     except ConfigError as err:
         print(f"trms_udp_firmware: refusing to start: {err}", file=sys.stderr)
@@ -435,19 +436,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                  fw.samples_sent, fw.frames_corrupt, fw.rx.lost, fw.refused,
                  fw.foreign_frames)
     return 1 if fw.failure else 0
-
-
-def _default_file() -> Path:
-    """config/trms.yaml of the source tree, else of the installed package's share."""
-    here = Path(__file__).resolve().parent.parent / "config" / "trms.yaml"
-    if here.is_file():
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        return Path(get_package_share_directory("rotor_plant")) / "config" / "trms.yaml"
-    except (ImportError, LookupError) as err:
-        raise ConfigError("no --params-file given and no config/trms.yaml in the source "
-                          "tree or the installed package") from err
 
 
 if __name__ == "__main__":

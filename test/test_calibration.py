@@ -19,8 +19,8 @@ from conftest import ROOT, assert_lockstep_equals_sim, run_module
 from rotor_base.errors import ConfigError
 from rotor_base.excitation import Excitation, ExcitationParams
 from rotor_base.paramspec import build, load_ros_params
+from rotor_base.resources import default_config
 from rotor_compose import calib_check, trms_loop
-from rotor_compose.analysis import default_config
 from rotor_compose.calib_data import CalibrationDataError, resolve_bag
 from rotor_compose.calib_file import calibrated_text
 from rotor_compose.calib_trms import TrmsCalibration

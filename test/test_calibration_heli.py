@@ -17,8 +17,8 @@ import yaml
 from conftest import ROOT, assert_lockstep_equals_sim, run_module
 
 from rotor_base.paramspec import build, load_ros_params, split_params
+from rotor_base.resources import default_config
 from rotor_compose import heli_loop
-from rotor_compose.analysis import default_config
 from rotor_compose.calib_file import write_calibrated
 from rotor_plant.heli3dof.rig import HeliRigParams, true_p
 
