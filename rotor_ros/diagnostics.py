@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
@@ -29,10 +30,14 @@ def data_status(last_sample: float | None, last_status: str, now: float) -> tupl
 
 
 def controller_diagnostics(node: Node, hardware_id: str, last_sample: float | None,
-                           last_status: str, values: dict[str, str]) -> DiagnosticArray:
+                           last_status: str, values: dict[str, str],
+                           listens: Sequence[str] = ()) -> DiagnosticArray:
     """The ``DiagnosticArray`` a controller node publishes: one status named
     ``"<node>: controller"``, its level and message from :func:`data_status`,
-    ``values`` as key-values, stamped with the node's clock now."""
+    ``values`` as key-values, stamped with the node's clock now. ``listens``: the sample
+    topics (relative names) of a node that has not subscribed them yet (it waits to join,
+    rotor_ros.links); the warning for a node without samples names them with its
+    subscriptions."""
     level, message = data_status(last_sample, last_status, time.monotonic())
     # One status word: the key says what the message says (no_data, not the
     # last sample's "ok" or the start-up "safe").
@@ -42,7 +47,8 @@ def controller_diagnostics(node: Node, hardware_id: str, last_sample: float | No
     if since is None:
         node.rotor_diagnostics_since = since = now  # type: ignore[attr-defined]
     if last_sample is None and now - since > NO_SAMPLE_WARNING:
-        topics = ", ".join(sorted({s.topic_name for s in node.subscriptions}))
+        topics = ", ".join(sorted({s.topic_name for s in node.subscriptions}
+                                  | {node.resolve_topic_name(t) for t in listens}))
         node.get_logger().warning(f"no sample yet on {topics}: is a plant or a rig driver "
                                   f"running in namespace '{node.get_namespace()}'?", once=True)
     msg = DiagnosticArray(status=[DiagnosticStatus(

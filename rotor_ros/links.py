@@ -47,9 +47,10 @@ class PlantLinkParams:
     """How long a controller waits for its command writer to reach the plant."""
 
     plant_link_timeout: float = spec(
-        5.0, "wall seconds a controller waits, before it subscribes the samples, until "
-        "the plant (the publisher of encoders) subscribes its motor_voltage and the match "
-        "is made; then it joins anyway, with a warning (no plant: a bag replay)",
+        5.0, "wall seconds a controller waits, once a publisher of encoders exists and "
+        "before it subscribes the samples, until that plant subscribes its motor_voltage "
+        "and the match is made; then it joins anyway, with a warning (a bag replay, which "
+        "takes no commands). While no publisher of encoders exists it waits without limit",
         low=0.0, high=600.0)
 
 
@@ -73,10 +74,24 @@ class Link:
     peer_topic : str
         A topic (relative to the node's namespace) that the peer, and only it, publishes:
         ``mfc_state`` names the controller, ``rls_estimates`` the identifier.
+    patient : bool
+        While no peer exists, wait for one without limit (the gate's ``timeout`` runs from
+        when it appears). The plant: nothing it sends can be lost before it exists, and
+        ``rig`` (or a user) starts it after the controller, later than any timeout on a
+        loaded machine.
     """
 
     writer: Publisher
     peer_topic: str
+    patient: bool = False
+
+
+def link_peers(node: Node, link: Link) -> set[str]:
+    """Fully qualified names of the nodes (other than ``node``) that publish the peer topic."""
+    peers = {fqn(i.node_namespace, i.node_name) for i in
+             node.get_publishers_info_by_topic(node.resolve_topic_name(link.peer_topic))}
+    peers.discard(node.get_fully_qualified_name())
+    return peers
 
 
 def link_missing(node: Node, link: Link) -> str:
@@ -87,9 +102,7 @@ def link_missing(node: Node, link: Link) -> str:
     never matches a volatile writer: not waited for).
     """
     topic = link.writer.topic_name
-    peers = {fqn(i.node_namespace, i.node_name) for i in
-             node.get_publishers_info_by_topic(node.resolve_topic_name(link.peer_topic))}
-    peers.discard(node.get_fully_qualified_name())
+    peers = link_peers(node, link)
     if not peers:
         return f"a publisher of {node.resolve_topic_name(link.peer_topic)}"
     readers = [i for i in node.get_subscriptions_info_by_topic(topic)
@@ -103,7 +116,8 @@ def link_missing(node: Node, link: Link) -> str:
 
 
 class LinkGate:
-    """Calls ``join`` once every link reaches its peer (steadily), or after ``timeout`` s.
+    """Calls ``join`` once every link reaches its peer (steadily), or ``timeout`` s after
+    the peers of the patient links exist.
 
     Parameters
     ----------
@@ -131,11 +145,13 @@ class LinkGate:
         self._timer = node.create_timer(_PERIOD, self._check)
 
     def _check(self) -> None:
-        missing = next((m for m in (link_missing(self.node, lk) for lk in self.links) if m),
-                       "")
+        states = [(lk, link_missing(self.node, lk)) for lk in self.links]
+        missing = next((m for _, m in states if m), "")
         self._steady = 0 if missing else self._steady + 1
         self.waiting_for = missing
         now = time.monotonic()
+        if any(m and lk.patient and not link_peers(self.node, lk) for lk, m in states):
+            self._since = now            # a patient link's peer is not there yet: no clock
         if self._steady >= _STEADY:
             self._open(False)
         elif missing and now - self._since > self.timeout:

@@ -27,30 +27,57 @@ CASES = {
 }
 
 
+LINK_TIMEOUT = 3.0      # plant_link_timeout of the late-plant case [s]
+
+
+@pytest.mark.parametrize("plant", ["first", "late"])
 @pytest.mark.parametrize("law", sorted(CASES))
 def test_a_controller_takes_samples_only_once_its_answers_reach_the_plant(
-        law, procs, ros_node) -> None:
+        law, plant, procs, ros_node) -> None:
+    """``first``: the plant's sample writers exist before the controller starts. ``late``:
+    the plant appears well after ``plant_link_timeout`` (as ``rig`` starts it, last; on a
+    loaded machine seconds later): the timeout runs only once a plant exists, so the
+    controller still waits for the match instead of joining without it."""
     module, params, rig, status_name = CASES[law]
     ns = rig.namespace
     qos = contract_qos()
-    pubs = {"encoders": ros_node.create_publisher(JointState, f"{ns}/encoders", qos)}
-    if rig.tacho_joints:
-        pubs["tachometers"] = ros_node.create_publisher(JointState, f"{ns}/tachometers", qos)
-    waiting: list[str] = []
+    pubs: dict[str, object] = {}
+
+    def plant_writers() -> None:
+        pubs["encoders"] = ros_node.create_publisher(JointState, f"{ns}/encoders", qos)
+        if rig.tacho_joints:
+            pubs["tachometers"] = ros_node.create_publisher(JointState, f"{ns}/tachometers",
+                                                            qos)
+
+    waiting: list[tuple[float, str]] = []     # (diagnostics stamp [s], waiting_for)
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             values = {kv.key: kv.value for kv in st.values}
             if st.name == status_name and values.get("waiting_for"):
-                waiting.append(values["waiting_for"])
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                waiting.append((stamp, values["waiting_for"]))
 
     ros_node.create_subscription(DiagnosticArray, f"{ns}/diagnostics", on_diag, qos)
-    procs.node(module, "-p", "plant_link_timeout:=120.0", params_file=CONFIG / params)
-    # The controller is up and says what it waits for: our motor_voltage reader.
+    if plant == "first":
+        plant_writers()
+        timeout = 120.0
+    else:
+        timeout = LINK_TIMEOUT
+    procs.node(module, "-p", f"plant_link_timeout:={timeout}", params_file=CONFIG / params)
     assert ros_node.spin_until(lambda: bool(waiting), 60), "no diagnostics from the controller"
-    assert "motor_voltage" in waiting[-1]
-    assert all(p.get_subscription_count() == 0 for p in pubs.values()), \
-        "the controller took samples before its answers could reach the plant"
+    if plant == "late":
+        # No plant for twice the timeout: still waiting for one (a joined controller
+        # reports no waiting_for).
+        first = waiting[0][0]
+        assert ros_node.spin_until(lambda: waiting[-1][0] > first + 2 * LINK_TIMEOUT, 60)
+        assert all("encoders" in what for _, what in waiting), waiting[-1]
+        plant_writers()
+    else:
+        # The controller says what it waits for: our motor_voltage reader.
+        assert "motor_voltage" in waiting[-1][1]
+        assert all(p.get_subscription_count() == 0 for p in pubs.values()), \
+            "the controller took samples before its answers could reach the plant"
 
     answers: list[Float64MultiArray] = []
     ros_node.create_subscription(Float64MultiArray, f"{ns}/motor_voltage", answers.append,

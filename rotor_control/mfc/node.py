@@ -99,7 +99,7 @@ class MfcNode(Node):
         # wait_for_estimates the identifier too, or its verdicts stall (rotor_ros.links):
         # join the run (subscribe the samples, which the plant waits for) only once
         # motor_voltage reaches the plant and mfc_state the identifier.
-        links = [Link(self.pub_cmd, PLANT_LINK)]
+        links = [Link(self.pub_cmd, PLANT_LINK, patient=True)]
         if self.inbox.wait:
             self.create_timer(0.05, self._check_wait)
             links.append(Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES))
@@ -202,7 +202,8 @@ class MfcNode(Node):
             values["waiting_for"] = self.gate.waiting_for
         values.update({f"p{i + 1}": repr(v) for i, v in enumerate(self.ctrl.p)})
         self.pub_diag.publish(controller_diagnostics(self, "mfc", self.last_sample,
-                                                     self.last_status, values))
+                                                     self.last_status, values,
+                                                     listens=(contract.TOPIC_ENCODERS,)))
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -73,8 +73,8 @@ class TsmcNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         # The plant must have our answers from the first one on (rotor_ros.links): take
         # the samples (which the plant waits for) only once motor_voltage reaches it.
-        self.gate = LinkGate(self, [Link(self.pub_cmd, PLANT_LINK)], link.plant_link_timeout,
-                             lambda: self._subscribe_samples(qos))
+        self.gate = LinkGate(self, [Link(self.pub_cmd, PLANT_LINK, patient=True)],
+                             link.plant_link_timeout, lambda: self._subscribe_samples(qos))
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
@@ -140,8 +140,9 @@ class TsmcNode(Node):
         values.update(status=self.last_status, scheduling=self.scheduling)
         if not self.gate.joined:
             values["waiting_for"] = self.gate.waiting_for
-        self.pub_diag.publish(controller_diagnostics(self, "tsmc", self.last_sample,
-                                                     self.last_status, values))
+        self.pub_diag.publish(controller_diagnostics(
+            self, "tsmc", self.last_sample, self.last_status, values,
+            listens=(contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS)))
 
 
 def main(args: Sequence[str] | None = None) -> None:
