@@ -168,6 +168,16 @@ STALL_S = 30.0       # lock-step past its nominal time: no new sample for this l
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
 
 
+def _plant_status(monitor: Monitor) -> dict[str, str]:
+    """The plant's newest diagnostics key-values ({} before the first)."""
+    return next((v for k, v in monitor.diagnostics.items() if k.endswith(": plant")), {})
+
+
+def _last_word(status: dict[str, str]) -> bool:
+    """Whether the plant's diagnostics are its final ones (run finished, or failed)."""
+    return status.get("finished") == "true" or "error" in status
+
+
 def run_graph(graph: Graph, mode: str, env: dict[str, str],
               log: Any = None) -> tuple[np.ndarray, dict[str, Any]]:
     """Run the graph's processes for one scenario; return rows and run info."""
@@ -243,9 +253,12 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                 break
             if any(p.poll() is not None for p in procs.values() if p is not plant):
                 break
-        # Drain what is still in flight.
+        # Drain what is still in flight, and at least until the plant's last word (its
+        # final diagnostics, what a recording is checked against): on a loaded machine it
+        # came later than 0.5 s after the plant's exit, and the run's account was lost.
         t_drain = time.monotonic()
-        while time.monotonic() - t_drain < 0.5:
+        while time.monotonic() - t_drain < 0.5 or (
+                not _last_word(_plant_status(monitor)) and time.monotonic() - t_drain < 10.0):
             session.spin_once(0.05)
     finally:
         # The recorder last: it records the others' last words.
@@ -253,8 +266,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         codes = {name: stop(procs[name], 75.0 if name == "recorder" else 5.0)
                  for name in order}
         session.close()
-    plant_status = next((v for k, v in monitor.diagnostics.items() if k.endswith(": plant")),
-                        {})
+    plant_status = _plant_status(monitor)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
             "timed_out": timed_out, "commands_seen": monitor.commands,
             "lockstep_timeouts": monitor.counter("lockstep_timeouts"),
@@ -279,24 +291,30 @@ def recording_gaps(path: str | Path, plant: dict[str, str], namespace: str, mode
     an ``error``): an earlier message undercounts, and a bag checked against it would be
     said to lack samples it holds. In lock-step the plant skips none, so the missing stamps
     are on the grid ``first + k Ts`` and named; in real time (the plant skips samples it
-    could not take in time, ``missed_samples``) the count is compared.
+    could not take in time, ``missed_samples``) the count is compared. When ``plant`` is
+    not the last word, the plant's final diagnostics recorded in the bag are used.
     """
-    from rotor_bag.figures import named_series
+    from rotor_bag.figures import last_diagnostics, named_series
     from rotor_bag.reader import BagError, read_bag
 
+    try:
+        bag = read_bag(path)
+    except BagError as err:
+        return [f"cannot be read: {err}"]
+    if not _last_word(plant):
+        # The monitor missed it (starved, or the plant's exit outran it): the plant's own
+        # final message, recorded by the recorder, is as good; a bag cannot forge it.
+        recorded = last_diagnostics(bag, namespace, ": plant")
+        plant = recorded if _last_word(recorded) else plant
     try:
         samples, first, last = (int(plant[k]) for k in ("samples", "first_stamp",
                                                          "last_stamp"))
     except (KeyError, ValueError):
         return ["the plant's account of its samples (its diagnostics) was not seen: the bag "
                 "could not be checked"]
-    if plant.get("finished") != "true" and "error" not in plant:
+    if not _last_word(plant):
         return [f"the plant's final account of its samples (its last diagnostics) was not "
                 f"seen, only one of {samples} samples: the bag could not be checked"]
-    try:
-        bag = read_bag(path)
-    except BagError as err:
-        return [f"cannot be read: {err}"]
     out = [] if bag.complete else [f"not closed: {bag.problem}"]
     step = round(ts * 1e9)
     for name in (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS):
