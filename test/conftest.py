@@ -40,6 +40,10 @@ from rotor_compose.rig import TRANSPORT_KEYS, graph_env
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
+# A hang guard for one rig run in lock-step, not a speed bound: rig gives a run up itself
+# once no sample came for STALL_S (30 s), and otherwise it is as fast as the machine. An
+# adaptive 20 s helicopter run beside two CPU hogs and the other worker took over 180 s.
+RIG_RUN_GUARD = 900.0
 # ROS documents domains 0-101 as safe on Linux (above, the ports reach the ephemeral range).
 # 0 is every user's default graph, so tests take 1-101.
 DOMAINS = range(1, 102)
@@ -290,7 +294,7 @@ def _record(rig: str, folder: Path) -> RecordedRun:
         started = time.monotonic()
         res = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *RECORDED_RUNS[rig],
                               "--bag", str(bag)], env=env, cwd=ROOT, capture_output=True,
-                             text=True, timeout=300, check=False)
+                             text=True, timeout=RIG_RUN_GUARD, check=False)
         wall = time.monotonic() - started
     finally:
         leaked = reap_domain(str(domain))
@@ -376,7 +380,8 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *args, "--mode",
                           "lockstep", "--csv", str(tmp_path / "rig.csv"), "--json",
                           *rig_extra],
-                         env=ros_env, cwd=ROOT, capture_output=True, text=True, timeout=180,
+                         env=ros_env, cwd=ROOT, capture_output=True, text=True,
+                         timeout=RIG_RUN_GUARD,
                          check=False)
     assert rig.returncode == 0, rig.stderr
     assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import CONFIG, ROOT, assert_lockstep_equals_sim
+from conftest import CONFIG, RIG_RUN_GUARD, ROOT, assert_lockstep_equals_sim
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -51,7 +51,8 @@ def test_plant_rests_on_its_stop_and_clamps_commands(procs, ros_node) -> None:
     assert "/heli3dof/tachometers" not in topics
 
 
-def _run(args: list[str], env, cwd=ROOT, timeout=180) -> subprocess.CompletedProcess[str]:
+def _run(args: list[str], env, cwd=ROOT, timeout=RIG_RUN_GUARD
+         ) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", *args], env=env, cwd=cwd,
                           capture_output=True, text=True, timeout=timeout, check=False)
 
