@@ -40,13 +40,24 @@ def _enc(k: int, t0: int = 0) -> bytes:
     return serialize_message(m)
 
 
-def _bag(path: Path, kept, t0: int = 0) -> Path:
+def _bag(path: Path, kept, t0: int = 0, account: dict[str, str] | None = None) -> Path:
+    """A bag of the samples ``kept``; with ``account``, then the plant's diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
     w = BagWriter(path)
     for topic in ("/trms/encoders", "/trms/tachometers"):
         w.add_topic(topic, "sensor_msgs/msg/JointState", [QosDescription()])
+    if account is not None:
+        w.add_topic("/trms/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+                    [QosDescription()])
     for k in kept:
         for topic in ("/trms/encoders", "/trms/tachometers"):
             w.write(topic, _enc(k, t0), k, k)
+    if account is not None:
+        status = DiagnosticStatus(name="trms_node: plant", values=[
+            KeyValue(key=key, value=value) for key, value in account.items()])
+        w.write("/trms/diagnostics", serialize_message(DiagnosticArray(status=[status])),
+                10**9, 10**9)
     w.close()
     return path
 
@@ -116,33 +127,15 @@ def test_the_plants_last_word_in_the_bag_stands_in_for_one_the_monitor_missed(tm
     """rig's monitor, starved on a loaded machine, missed the plant's final diagnostics
     (``make demo`` beside a loaded suite); the recorder had them: the bag is checked
     against them, and a bag short of samples is still called so."""
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-    def with_account(path: Path, kept, account: dict[str, str]) -> Path:
-        w = BagWriter(path)
-        for topic in ("/trms/encoders", "/trms/tachometers"):
-            w.add_topic(topic, "sensor_msgs/msg/JointState", [QosDescription()])
-        w.add_topic("/trms/diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
-                    [QosDescription()])
-        for k in kept:
-            for topic in ("/trms/encoders", "/trms/tachometers"):
-                w.write(topic, _enc(k), k, k)
-        status = DiagnosticStatus(name="trms_node: plant", values=[
-            KeyValue(key=key, value=value) for key, value in account.items()])
-        w.write("/trms/diagnostics", serialize_message(DiagnosticArray(status=[status])),
-                10**9, 10**9)
-        w.close()
-        return path
-
     stale = dict(_plant(1000, sent=244), finished="false")
-    assert recording_gaps(with_account(tmp_path / "a", range(1000), _plant(1000)), stale,
+    assert recording_gaps(_bag(tmp_path / "a", range(1000), account=_plant(1000)), stale,
                           "/trms", "lockstep") == []
-    gaps = recording_gaps(with_account(tmp_path / "b", range(900), _plant(1000)), stale,
+    gaps = recording_gaps(_bag(tmp_path / "b", range(900), account=_plant(1000)), stale,
                           "/trms", "lockstep")
     assert gaps[0].startswith("/trms/encoders holds 900 of the 1000 samples the plant sent")
     # Neither the monitor nor the bag has the last word: not checked, and said so.
     mid_run = dict(_plant(1000, sent=500), finished="false")
-    gaps = recording_gaps(with_account(tmp_path / "c", range(1000), mid_run), stale,
+    gaps = recording_gaps(_bag(tmp_path / "c", range(1000), account=mid_run), stale,
                           "/trms", "lockstep")
     assert "final account" in gaps[0]
 
