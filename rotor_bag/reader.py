@@ -189,6 +189,9 @@ class BagContents:
     statistics : Statistics or None
     meter : Meter or None
         The budget's meter: decoding the messages goes on spending its time.
+    decoded : dict of topic to list of (log_time ns, message)
+        What :func:`decode` made of a topic, kept: a review asks for a topic several
+        times (figures, tables, the fit), and decoding is most of its cost.
     """
 
     messages: dict[str, list[tuple[int, int, bytes]]] = field(default_factory=dict)
@@ -200,6 +203,8 @@ class BagContents:
     profile: str = ""
     skipped: dict[str, int] = field(default_factory=dict)
     meter: Meter | None = field(default=None, compare=False, repr=False)
+    decoded: dict[str, list[tuple[int, Any]]] = field(default_factory=dict, compare=False,
+                                                      repr=False)
 
     @property
     def undecodable(self) -> int:
@@ -474,7 +479,9 @@ def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:
     """``(log_time, message)`` of every message on ``topic``, decoded by rclpy.
 
     A message whose bytes do not decode (truncated, damaged) is skipped and
-    counted in ``bag.skipped[topic]``: one bad message must not hide a run.
+    counted in ``bag.skipped[topic]``: one bad message must not hide a run. A topic is
+    decoded once per bag (``bag.decoded``); each call returns a new list of the same
+    messages, which callers must not change.
 
     Raises
     ------
@@ -489,6 +496,8 @@ def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:
     from rotor_ros.serde import deserialize
 
     cls = message_class(checked_type(bag, topic))
+    if topic in bag.decoded:
+        return list(bag.decoded[topic])
     out = []
     skipped = 0
     for k, (log_time, _, data) in enumerate(bag.messages.get(topic, ())):
@@ -500,4 +509,5 @@ def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:
             skipped += 1
     if skipped:
         bag.skipped[topic] = skipped
-    return out
+    bag.decoded[topic] = out
+    return list(out)

@@ -66,6 +66,11 @@ from rotor_ros.runner import init_or_report
 # ends the drain and the cap only bounds a publisher that never stops.
 _QUIET = 0.3
 _DRAIN_MAX = 60.0
+# A pause after each wake-up while recording, so that a wake-up finds several messages to
+# take (TopicTap drains its reader): the standard executor's cost is per wake-up. 2 ms is
+# a few samples of each topic at 500 Hz, far inside the readers' depth and lock-step's
+# acknowledgement window (800 samples).
+_BATCH_PAUSE = 0.002
 
 
 @dataclass(frozen=True)
@@ -243,6 +248,7 @@ def main(args: Sequence[str] | None = None) -> None:
         executor.add_node(node)
         while rclpy.ok() and not stop["signal"] and not node.failure:
             executor.spin_once(timeout_sec=0.1)
+            time.sleep(_BATCH_PAUSE)
         deadline = time.monotonic() + (0.0 if node.failure else _DRAIN_MAX)
         last, quiet_since = node.received, time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - quiet_since < _QUIET:

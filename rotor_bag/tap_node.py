@@ -16,6 +16,7 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from rotor_bag.msgdefs import DefinitionError, message_class
 from rotor_bag.writer import QosDescription
@@ -24,6 +25,10 @@ from rotor_base.paramspec import spec
 
 # Called with (topic, ros_type, cdr bytes, message info).
 Sink = Callable[[str, str, bytes, dict[str, Any]], None]
+
+# Messages a callback takes from its reader after the one it was called with (bounded, so
+# that timers and the other topics are served in between).
+DRAIN_MAX = 200
 
 
 @dataclass(frozen=True)
@@ -126,15 +131,33 @@ class TopicTap:
             if not self.on_new_topic(topic, ros_type, offers, type_hash):
                 self.skipped.add(topic)
                 continue
+            held: list[Subscription] = []
             if self.with_info:
                 def callback(data: bytes, info: dict[str, Any], t: str = topic,
-                             r: str = ros_type) -> None:
+                             r: str = ros_type, sub: list[Subscription] = held) -> None:
                     self.sink(t, r, data, info)
+                    self._drain(sub[0], t, r)
             else:
                 def callback(data: bytes, t: str = topic,  # type: ignore[misc]
                              r: str = ros_type) -> None:
                     self.sink(t, r, data, {})
-            self.node.create_subscription(msg_class, topic, callback,  # type: ignore[arg-type]
-                                          adapted_qos(offers, self.params.depth), raw=True)
+            held.append(self.node.create_subscription(
+                msg_class, topic, callback,  # type: ignore[arg-type]
+                adapted_qos(offers, self.params.depth), raw=True))
             self.subscribed[topic] = ros_type
+
+    def _drain(self, sub: Subscription, topic: str, ros_type: str) -> None:
+        """Take what else the reader holds, at most :data:`DRAIN_MAX` messages.
+
+        The standard executor (the one that passes the message info) takes one
+        message per wake-up and rebuilds its wait set each time, which cost the
+        recorder ten times what writing the bag did (0.55 ms a message,
+        measured): taking the backlog here makes one wake-up serve many.
+        """
+        for _ in range(DRAIN_MAX):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            self.sink(topic, ros_type, taken[0], dict(taken[1]))
 

@@ -165,6 +165,7 @@ RECORDER_NAME = "mcap_recorder"
 #: rig's exit code for a run whose bag lacks samples the plant sent.
 EXIT_INCOMPLETE_BAG = 3
 STALL_S = 30.0       # lock-step past its nominal time: no new sample for this long = stalled
+POLL_S = 0.02       # how often the run loop polls the processes [s]
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
 
 
@@ -242,10 +243,18 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     # samples) goes on; one that has stalled for STALL_S is given up.
     seen, progress_at, timed_out = 0, time.monotonic(), False
     samples = monitor.samples[contract.TOPIC_ENCODERS]
+    # The processes are polled every POLL_S, not after each message: at four messages a
+    # lock-step sample, polling after each cost the monitor a third of its CPU.
+    polled = 0.0
     try:
-        while plant.poll() is None:
+        while True:
             session.spin_once(0.05)
             now = time.monotonic()
+            if now - polled < POLL_S:
+                continue
+            polled = now
+            if plant.poll() is not None:
+                break
             if len(samples) != seen:
                 seen, progress_at = len(samples), now
             if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):

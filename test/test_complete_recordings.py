@@ -142,15 +142,15 @@ def test_the_plants_last_word_in_the_bag_stands_in_for_one_the_monitor_missed(tm
 
 def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
                 ) -> subprocess.CompletedProcess[str]:
-    """``rig trms --mode lockstep --duration 20 --bag`` with its recorder frozen (SIGSTOP)
-    mid-run until the plant published 3000 samples (three times what its writers keep
-    for a reader) or ``freeze`` s passed."""
+    """``rig trms --mode lockstep --duration 8 --bag`` (4000 samples) with its recorder
+    frozen (SIGSTOP) after the 500th sample until the plant published 3000 more (three
+    times what its writers keep for a reader) or ``freeze`` s passed."""
     from rosgraph_msgs.msg import Clock
 
     ticks: list[Clock] = []
     ros_node.create_subscription(Clock, "/clock", ticks.append, BEST_EFFORT)
     rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
-                            "lockstep", "--duration", "20", "--bag", str(tmp_path / "bag"),
+                            "lockstep", "--duration", "8", "--bag", str(tmp_path / "bag"),
                             *rig_args], env=ros_env, cwd=ROOT, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
     try:
@@ -188,7 +188,7 @@ def test_rig_bag_in_lockstep_waits_for_a_frozen_recorder_by_default(ros_env, ros
     topics = json.loads(review.stdout)["topics"]
     for topic in ("/trms/encoders", "/trms/tachometers", "/trms/motor_voltage",
                   "/trms/tsmc_state", "/clock"):
-        assert topics[topic]["count"] == 10000, topic
+        assert topics[topic]["count"] == 4000, topic
     for topic in ("/trms/encoders", "/trms/tachometers", "/trms/tsmc_state", "/clock"):
         assert topics[topic]["lost_samples"] == 0, topic
 
