@@ -373,8 +373,9 @@ def reap_domain(domain: str, grace: float = 5.0) -> list[str]:
 
 def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: list[str],
                                shape: tuple[int, int], rig_extra: tuple[str, ...] = ()
-                               ) -> None:
-    """``rig ARGS --mode lockstep`` over DDS and ``rotor_sim ARGS`` give the same rows."""
+                               ) -> dict[str, Any]:
+    """``rig ARGS --mode lockstep`` over DDS and ``rotor_sim ARGS`` give the same rows;
+    returns rig's JSON summary."""
     import numpy as np
 
     rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *args, "--mode",
@@ -394,6 +395,7 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
     assert a.shape == b.shape == shape
     np.testing.assert_array_equal(a, b)
+    return info
 
 
 def start_firmware(procs: Processes, *fw_args: str) -> tuple[subprocess.Popen[bytes], int]:

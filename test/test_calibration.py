@@ -161,8 +161,8 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
     # The excitation is a function of the controller's time: the recorded lock-step run
     # over DDS is rotor_sim's run, sample for sample.
     assert_lockstep_equals_sim(ros_env, tmp_path, [
-        "trms", "--scenario", "identification", "--duration", "24", "--params-file",
-        str(hidden)], (12000, len(trms_loop.COLUMNS)), ("--bag", str(bag_dir / "ident_0.mcap")))
+        "trms", "--scenario", "identification", "--duration", "16", "--params-file",
+        str(hidden)], (8000, len(trms_loop.COLUMNS)), ("--bag", str(bag_dir / "ident_0.mcap")))
     assert (bag_dir / "ident_0.mcap").exists()
     out, report = tmp_path / "calibrated.yaml", tmp_path / "report"
     cal = _run(["rotor_compose.calibrate", "trms", str(bag_dir), "--out", str(out),

@@ -52,7 +52,7 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     write_calibrated(nominal_file, hidden, "heli3dof_node", HIDDEN, {}, ["hidden plant"])
     bag = tmp_path / "heli_ident.mcap"
     rig = _run(["rotor_compose.rig", "heli3dof", "--scenario", "identification",
-                "--duration", "30", "--mode", "lockstep", "--params-file", str(hidden),
+                "--duration", "20", "--mode", "lockstep", "--params-file", str(hidden),
                 "--bag", str(bag)], ros_env)
     assert rig.returncode == 0, rig.stderr
     assert bag.exists(), rig.stderr

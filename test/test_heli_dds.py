@@ -65,17 +65,18 @@ def test_rig_lockstep_without_adaptation_equals_rotor_sim(ros_env, tmp_path) -> 
 
 
 @pytest.mark.slow
-def test_identifier_estimates_change_the_law_while_it_runs(ros_env) -> None:
-    """Three processes; the controller takes the identifier's estimates and tracks better."""
-    args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "20", "--json"]
-    adaptive = _run(["rotor_compose.rig", *args, "--mode", "lockstep", "--adaptation",
-                     "integral_disturbance"], ros_env)
-    assert adaptive.returncode == 0, adaptive.stderr
-    s = json.loads(adaptive.stdout)
+def test_identifier_estimates_change_the_law_while_it_runs(ros_env, tmp_path) -> None:
+    """Three processes; the controller takes the identifier's estimates and tracks better.
+    Adaptive lock-step is deterministic: the controller waits for the identifier's verdict
+    on each sample, so the three processes give rotor_sim's rows to the bit (before,
+    updates arriving in pairs were lost and runs differed from run to run)."""
+    args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "20", "--seed", "1"]
+    s = assert_lockstep_equals_sim(ros_env, tmp_path, [*args, "--adaptation",
+                                                       "integral_disturbance"], (10000, 27))
     # Updates every T = 10 ms once the windows (2 s) hold valid samples.
     assert s["controller_model_updates"] > 1000
     assert s["final_p"]["p11"] < -0.05                 # the elevation torque was found
-    fixed = _run(["rotor_compose.sim", *args], ros_env)
+    fixed = _run(["rotor_compose.sim", *args, "--json"], ros_env)
     assert fixed.returncode == 0, fixed.stderr
     none = json.loads(fixed.stdout)
     assert s["rms_error"]["travel"] < 0.7 * none["rms_error"]["travel"]
@@ -114,16 +115,6 @@ def test_identifier_reset_service_restores_the_initial_estimates(procs, ros_node
 
     assert estimates[-1].position[-1] >= 40          # updates counted before the reset
     assert ros_node.spin_until(reset_seen, 10)
-
-
-@pytest.mark.slow
-def test_rig_lockstep_with_the_identifier_equals_rotor_sim(ros_env, tmp_path) -> None:
-    """Adaptive lock-step is deterministic: the controller waits for the identifier's
-    verdict on each sample, so the three processes give rotor_sim's rows to the bit
-    (before, updates arriving in pairs were lost and runs differed from run to run)."""
-    args = ["heli3dof", "--scenario", "paper_comparison", "--duration", "6", "--seed", "1",
-            "--adaptation", "integral_disturbance"]
-    assert_lockstep_equals_sim(ros_env, tmp_path, args, (3000, 27))
 
 
 def test_a_waiting_controller_answers_without_a_silent_identifier(procs, ros_node) -> None:
