@@ -30,7 +30,7 @@
       m_b: 0.022
       m_ms: 0.165
       m_ts: 0.095
-      m_h: 0.0                # not in Table 1; 0 reproduces the printed A (errata.md)
+      m_h: 0.0                # not in Table 1; 0 reproduces the printed A (docs/models.md)
       l_m: 0.246
       l_t: 0.282
       l_b: 0.25

@@ -47,7 +47,7 @@ STRUCTURAL = (
     "true_plant.p_scale",
     "p1 (gravity and counterweight) and p11 (a constant elevation torque) act alike near "
     "level flight (cos eps ~ 1): only p1 + p11 is well determined unless the elevation "
-    "swings far (errata.md); the same holds for p5 and p12 on pitch (cos theta ~ 1)",
+    "swings far (docs/models.md); the same holds for p5 and p12 on pitch (cos theta ~ 1)",
     "p4, p8, p10 share K_m: K_m L_a / J_eps, K_m L_h / J_theta, -K_m L_a / J_phi",
 )
 

@@ -19,9 +19,10 @@ over 2L of a running integral, and no velocity or acceleration is needed.
 
 The running integrals use *every* sample (trapezoid rule at Ts), not only the
 update instants kT: sampling the inputs at kT alone injects the encoder noise
-(errata.md). The printed windows mix ``n`` and ``n - 1``; here both windows
-are exactly ``L = n T`` long, so identity (25) holds exactly for exact data
-and the constant column of Section 5.2 is ``L^2`` (printed ``T^2 (n-1)^2``).
+(docs/models.md, 'Departures from the helicopter paper'). The printed
+windows mix ``n`` and ``n - 1``; here both windows are exactly ``L = n T``
+long, so identity (25) holds exactly for exact data and the constant column
+of Section 5.2 is ``L^2`` (printed ``T^2 (n-1)^2``).
 """
 
 from __future__ import annotations

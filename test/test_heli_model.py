@@ -1,4 +1,4 @@
-"""Helicopter model (1) and rig core against the paper's constants and errata.md."""
+"""Helicopter model (1) and rig core against the paper's constants and docs/models.md."""
 
 from __future__ import annotations
 
@@ -28,7 +28,8 @@ from rotor_plant.heli3dof.rig import (
 
 NOMINAL = (*derive_p(HeliConstants()), 0.0, 0.0, 0.0)
 
-# errata.md: p1..p10 from the nominal constants of Section 4.2 (as printed there).
+# p1..p10 from the nominal constants of Section 4.2, rounded as docs/models.md quotes
+# them ('3-DOF helicopter', 'Equations of motion').
 ERRATA_P = [(1, -1.378, 1e-3), (2, -2.054, 1e-3), (3, -0.00116, 3e-3), (4, 0.3605, 1e-3),
             (6, -6.154, 1e-3), (7, -0.0227, 3e-3), (8, 2.011, 1e-3), (9, -0.0061, 1e-2),
             (10, -0.378, 1e-3)]
@@ -58,7 +59,7 @@ def test_hover_needs_1_91_volts_per_motor() -> None:
 
 def test_free_rest_elevation_is_the_stable_root_below_the_stop() -> None:
     eps = rest_elevation(NOMINAL)
-    np.testing.assert_allclose(eps, -0.59, atol=0.005)            # errata.md
+    np.testing.assert_allclose(eps, -0.59, atol=0.005)            # docs/models.md
     x = (eps, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert abs(accelerations(NOMINAL, x, 0.0, 0.0)[0]) < 1e-12
     # Stable: the restoring slope d(eps'')/d(eps) is negative.

@@ -46,7 +46,7 @@ def test_error_equation_coefficients_have_the_configured_roots() -> None:
                                              (7.5, -0.1, -0.8), (15.0, 0.3, -0.8),
                                              (30.0, 0.3, 0.8), (37.5, -0.1, 0.8),
                                              (52.5, -0.1, -0.8), (60.0, 0.3, -0.8)])
-def test_square_waves_23_as_read_in_errata(t: float, u1: float, u2: float) -> None:
+def test_square_waves_23_as_read_in_docs_models(t: float, u1: float, u2: float) -> None:
     assert ReferenceModel(ReferenceParams()).inputs(t) == (u1, u2)
 
 

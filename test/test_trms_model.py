@@ -58,7 +58,8 @@ def test_B_matches_print_except_known_misprints(paper_model: TrmsModel) -> None:
     _, B = linearize(paper_model)
     printed = np.array([[0, 0], [0, 0], [0.1854, -12.7106], [-12.7106, 0.1854],
                         [5.0128e3, 0.202], [0.202, 3.8474e4]])
-    misprinted = {(3, 0), (4, 1), (5, 0)}  # errata.md: they come out -12.75 and -0.185
+    # docs/models.md, 'Departures from the TRMS paper': they come out -12.75 and -0.185
+    misprinted = {(3, 0), (4, 1), (5, 0)}
     for (i, j), value in np.ndenumerate(printed):
         if (i, j) not in misprinted:
             assert_allclose(B[i, j], value, rtol=1e-4, atol=1e-9)

@@ -45,8 +45,9 @@ def test_null_space_and_CA2B_match_section_5(paper_design) -> None:
     # The SVD basis is the paper's: the aligning rotation is tiny.
     assert abs(angle) < 5e-4
     C = Q @ d.C
-    # About three significant digits of unit vectors (errata.md: the printed B
-    # has misprinted entries, so the paper's C carries their error).
+    # About three significant digits of unit vectors (docs/models.md, 'Departures
+    # from the TRMS paper': the printed B has misprinted entries, so the paper's C
+    # carries their error).
     assert_allclose(C[0], C1_PAPER, atol=5e-4)
     assert_allclose(C[1], C2_PAPER, atol=5e-4)
     assert_allclose(Q @ d.CA2B, CA2B_PAPER, rtol=1e-2, atol=0.05)

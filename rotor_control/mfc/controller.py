@@ -30,7 +30,10 @@ _P_NOMINAL = (-1.3778, -2.0544, -0.0011628, 0.36047, 0.0, -6.1539, -0.022727, 2.
 
 @dataclass(frozen=True)
 class MfcGuards:
-    """Where the law is singular (errata.md) and what stands in."""
+    """Where the law is singular and what stands in.
+
+    See docs/models.md, 'Departures from the helicopter paper'.
+    """
 
     cos_min: float = spec(0.2, "smallest |cos theta| the law divides by [-]",
                           positive=True, high=1.0)

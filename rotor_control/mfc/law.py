@@ -3,7 +3,8 @@
 Outputs ``y = (eps, phi)``; errors ``e1 = eps_M - eps``, ``e2 = phi_M - phi``.
 
 Derivation (it replaces the printed (9)-(13), which carry garbled terms,
-see errata.md). Write ``a_eps = p1 cos eps + p2 sin eps + p3 eps' + p11`` and
+see docs/models.md, 'Departures from the helicopter paper'). Write
+``a_eps = p1 cos eps + p2 sin eps + p3 eps' + p11`` and
 ``W = p4 cos(theta) u1``. Then ``eps'' = a_eps + W`` and
 
 * step 1: impose ``e1'' = -s12 e1' - s11 e1``. This fixes ``eps''`` and
@@ -21,7 +22,7 @@ see errata.md). Write ``a_eps = p1 cos eps + p2 sin eps + p3 eps' + p11`` and
 * impose ``e2'''' = -s24 e2''' - s23 e2'' - s22 e2' - s21 e2`` and solve for ``u2``.
 
 Relative degrees 2 and 4 add up to the plant order 6: no zero dynamics. The law
-is singular where ``cos theta = 0`` and where ``u1 = 0`` (errata.md); both are
+is singular where ``cos theta = 0`` and where ``u1 = 0`` (docs/models.md); both are
 guarded here, and the guard is reported. ``W''`` contains ``eps_M^(4)``, which
 contains ``u_M1``; the ``u_M2`` of ``phi_M^(4)`` enters the same way: these are
 the ``S(x) u_M`` terms of (13).

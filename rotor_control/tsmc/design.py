@@ -6,8 +6,9 @@ space of ``[B AB]`` have relative degree 3; in the Brunovsky coordinates
 ``xi = (s1, s1', s1'', s2, s2', s2'')`` the loop is two triple integrators (7),
 stabilised in finite time by the homogeneous law (8).
 
-Departures from the print (errata.md): the printed (6) has a sign slip; the
-law used is ``v = (CA^2B)^-1 (v_ft - CA^3 z)``, which gives ``s^(3) = v_ft``.
+Departures from the print (docs/models.md, 'Departures from the TRMS paper'):
+the printed (6) has a sign slip; the law used is
+``v = (CA^2B)^-1 (v_ft - CA^3 z)``, which gives ``s^(3) = v_ft``.
 Law (8) is read with each channel's own Brunovsky coordinates and every
 fractional power as a signed power ``sign(x)|x|^a``.
 """

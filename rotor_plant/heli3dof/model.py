@@ -64,8 +64,8 @@ def derive_p(c: HeliConstants) -> tuple[float, ...]:
     """The model parameters ``(p1, ..., p10)`` of (1) from the physical constants.
 
     The printed ``p6`` has ``(M_f + M_h)``; there is no ``M_h`` among the
-    constants and the rear mass ``M_b`` is meant (it gives the errata's
-    p6 = -6.154).
+    constants and the rear mass ``M_b`` is meant (it gives p6 = -6.154, as
+    docs/models.md, 'Departures from the helicopter paper', records).
     """
     m = c.M_f + c.M_b
     tan_a = (c.L_d + c.L_e) / c.L_a

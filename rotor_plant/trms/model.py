@@ -8,7 +8,8 @@ the motor (voltage -> torque) model is in :mod:`rotor_plant.trms.dc_motor`.
 The equations of motion are the paper's (1): ``D(alpha_v) q'' + Phi = F_ext``
 with generalised accelerations ``q'' = (alpha_v'', alpha_h'', omega_m',
 omega_r')``. The printed Lagrangian has its potential terms inside the
-half-braces (errata.md); the equations of motion are used as printed.
+half-braces (docs/models.md, 'Departures from the TRMS paper'); the equations
+of motion are used as printed.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class TrmsModelParams:
     m_ms: float = spec(0.165, "mass of the main shield [kg] (Table 1)", positive=True, high=5.0)
     m_ts: float = spec(0.095, "mass of the tail shield [kg] (Table 1)", positive=True, high=5.0)
     m_h: float = spec(0.0, "mass of the pivoted beam [kg]; not in Table 1, and 0 reproduces "
-                      "the printed A (errata.md)", low=0.0, high=5.0)
+                      "the printed A (docs/models.md)", low=0.0, high=5.0)
     l_m: float = spec(0.246, "length of the beam from the centre to the main rotor [m]",
                       positive=True, high=2.0)
     l_t: float = spec(0.282, "length of the beam from the centre to the tail rotor [m]",
@@ -262,7 +263,8 @@ def zero_dynamics_jacobian(model: TrmsModel) -> Vector:
     and 2 of (1) contain no input and leave ``a6 omega_r' = l_m k_fv
     omega_m|omega_m| - k_tr omega_r|omega_r| - b1`` and ``a7 omega_m' = l_t
     k_fh omega_r|omega_r| - k_tm omega_m|omega_m|``. The printed matrix (4) mixes
-    up a6/a7 and l_m/l_t (errata.md); this is derived from (1).
+    up a6/a7 and l_m/l_t (docs/models.md, 'Departures from the TRMS paper'); this
+    is derived from (1).
 
     Returns
     -------
