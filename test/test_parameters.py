@@ -4,6 +4,7 @@ was expected (and the file); a controller without a plant says where it listens.
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -83,20 +84,55 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("module", "params", "args", "words"), BAD,
-                         ids=[" ".join(b[2]) or str(b[1]) for b in BAD])
-def test_bad_parameters_are_one_line_and_exit_2(module, params, args, words, procs,
-                                                tmp_path: Path) -> None:
+# What a node's main() builds (rotor_ros.runner.run_node calls it inside rclpy.init).
+FACTORY = {"rotor_plant.trms.node": "make_node", "rotor_plant.heli3dof.node": "make_node",
+           "rotor_control.tsmc.node": "TsmcNode"}
+
+
+def _argv(params: str | None, args: list[str], tmp_path: Path) -> list[str]:
+    """The command line of a BAD row: its parameter file (or a lying one) and overrides."""
     if params == "MISSPELLED":
         f = tmp_path / "misspelled.yaml"
         f.write_text("trms_nod:\n  ros__parameters:\n    stop_after: 5\n")
-        args = ["--params-file", str(f)]
-    elif params == "OTHER_NODE":
+        return ["--params-file", str(f)]
+    if params == "OTHER_NODE":
         f = tmp_path / "other.yaml"
         f.write_text("tsmc_node:\n  ros__parameters:\n    hold_time: 0.1\n")
-        args = ["--params-file", str(f)]
-    proc = procs.node(module, *args, params_file=CONFIG / params if params and ".yaml" in params
-                      else None)
+        return ["--params-file", str(f)]
+    return (["--params-file", str(CONFIG / params)] if params else []) + args
+
+
+@pytest.mark.parametrize(("module", "params", "args", "words"), BAD,
+                         ids=[" ".join(b[2]) or str(b[1]) for b in BAD])
+def test_bad_parameters_are_refused_naming_the_value_and_what_was_expected(
+        module, params, args, words, ros_env, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every row through the node's own declare-and-load path, in this process: the
+    ConfigError its main() turns into the one line (the line itself and the exit code:
+    the next test, a process per kind of refusal)."""
+    import importlib
+
+    import rclpy
+
+    factory = getattr(importlib.import_module(module), FACTORY[module])
+    argv = [module, "--ros-args", *_argv(params, args, tmp_path)]
+    monkeypatch.setattr(sys, "argv", argv)     # what a node reads its given values from
+    rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    try:
+        with pytest.raises(ConfigError) as err:
+            factory().destroy_node()
+    finally:
+        rclpy.shutdown()
+    text = " ".join(str(err.value).split())
+    assert all(w in text for w in words), text
+
+
+# One process per kind of refusal: a bad value, a missing file, a lying file.
+@pytest.mark.parametrize(("module", "params", "args", "words"), [BAD[0], BAD[8], BAD[9]],
+                         ids=["bad value", "no file", "misspelled node"])
+def test_bad_parameters_are_one_line_and_exit_2(module, params, args, words, procs,
+                                                tmp_path: Path) -> None:
+    proc = procs.node(module, *_argv(params, args, tmp_path))
     assert proc.wait(60) == 2
     lines = _log(proc)
     ours = [ln for ln in lines if "refusing to start" in ln]
