@@ -166,6 +166,8 @@ RECORDER_NAME = "mcap_recorder"
 EXIT_INCOMPLETE_BAG = 3
 STALL_S = 30.0       # lock-step past its nominal time: no new sample for this long = stalled
 POLL_S = 0.02       # how often the run loop polls the processes [s]
+DRAIN_QUIET_S = 0.3  # after the plant's exit: no new sample for this long = all arrived
+DRAIN_MAX_S = 10.0   # ... and the monitor drains for at most this long [s]
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
 
 
@@ -262,13 +264,21 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                 break
             if any(p.poll() is not None for p in procs.values() if p is not plant):
                 break
-        # Drain what is still in flight, and at least until the plant's last word (its
-        # final diagnostics, what a recording is checked against): on a loaded machine it
-        # came later than 0.5 s after the plant's exit, and the run's account was lost.
-        t_drain = time.monotonic()
-        while time.monotonic() - t_drain < 0.5 or (
-                not _last_word(_plant_status(monitor)) and time.monotonic() - t_drain < 10.0):
+        # Drain what is still in flight: at least until the plant's last word (its final
+        # diagnostics, what a recording is checked against; on a loaded machine it came
+        # later than 0.5 s after the plant's exit, and the run's account was lost) and
+        # until the samples stop coming (a monitor starved of CPU was a second behind
+        # when the plant exited, and the run's last second was cut off). At most 10 s.
+        t_drain = quiet_since = time.monotonic()
+        held = len(samples)
+        while time.monotonic() - t_drain < DRAIN_MAX_S:
             session.spin_once(0.05)
+            now = time.monotonic()
+            if len(samples) != held:
+                held, quiet_since = len(samples), now
+            if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
+                    and _last_word(_plant_status(monitor))):
+                break
     finally:
         # The recorder last: it records the others' last words.
         order = sorted(procs, key=lambda name: name == "recorder")

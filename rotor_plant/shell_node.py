@@ -91,6 +91,8 @@ class PlantShell(Node):
         self._last_sample = self._opened = time.monotonic()
         self._start_lock = threading.Lock()
         self._sampling = False          # the sample loop was started (once only)
+        self._diag_lock = threading.Lock()
+        self._said_last_word = False    # the final diagnostics went out: nothing after
 
     # ------------------------------------------------------------------ set-up
     def attach(self, hw: Hardware, command_timeout: float, diagnostics_rate: float,
@@ -385,18 +387,29 @@ class PlantShell(Node):
 
     def publish_diagnostics(self, final: bool = False) -> None:
         """Publish the plant status on ``diagnostics`` (thread-safe); ``final``: the
-        node is about to exit, wait (up to 1 s) until the subscribers have it."""
-        if self._closed or getattr(self, "hw", None) is None or not self.context.ok():
-            return
-        values = self.diagnostic_values()
-        level, message = self.level_and_message(values)
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: plant",
-                                  message=message,
-                                  hardware_id=self.hw.hardware_id,
-                                  values=[KeyValue(key=k, value=x) for k, x in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.diagnostics_stamp()
-        self.pub_diag.publish(msg)
+        node is about to exit, wait (up to 1 s) until the subscribers have it.
+
+        The final status is the plant's last word, the account a recording is checked
+        against: no periodic status is published after it (a failure still is). Each
+        status is made and published under one lock. Before, the supervisor's periodic
+        status, made just before the sample loop's final one and published just after
+        it, came last ("running", 5449 of 5450 samples), and rig could not check the bag
+        (once in three idle suites).
+        """
+        with self._diag_lock:
+            if (self._closed or (self._said_last_word and not final)
+                    or getattr(self, "hw", None) is None or not self.context.ok()):
+                return
+            values = self.diagnostic_values()
+            level, message = self.level_and_message(values)
+            status = DiagnosticStatus(level=level, name=f"{self.get_name()}: plant",
+                                      message=message, hardware_id=self.hw.hardware_id,
+                                      values=[KeyValue(key=k, value=x)
+                                              for k, x in values.items()])
+            msg = DiagnosticArray(status=[status])
+            msg.header.stamp = self.diagnostics_stamp()
+            self.pub_diag.publish(msg)
+            self._said_last_word = self._said_last_word or final
         if final:
             self.pub_diag.wait_for_all_acked(Duration(seconds=1.0))
 
