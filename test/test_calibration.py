@@ -83,7 +83,7 @@ def test_calibrated_trms_predicts_a_perturbed_plant_it_never_saw() -> None:
     truth = calib_check.perturbed(nominal, TRMS_FACTORS)
     scenarios = load_scenarios(default_config("trms_scenarios.yaml"))
     rows = trms_loop.run_closed_loop(trms_loop.setup_run(
-        truth, tsmc, pick(scenarios, "identification", 30.0), 4))
+        truth, tsmc, pick(scenarios, "identification", 16.0), 4))
     # The fitter gets the readings and commands only, and the nominal file.
     cal = TrmsCalibration([calib_check.trms_record(rows)], nominal)
     res = cal.fit()
