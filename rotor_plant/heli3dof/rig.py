@@ -167,7 +167,7 @@ class HeliRig:
         self.x = np.array(self.initial_state())
         self.voltage = (0.0, 0.0)
         d, c, lim = params.disturbance, params.constants, params.limits
-        # The arrays the kernels take (heli_kernels), made once.
+        # The arrays the kernels take (rotor_plant.heli3dof.kernels), made once.
         self.kernel_args = (np.array(self.p), np.array(d.elevation, dtype=float),
                             np.array(d.pitch, dtype=float), np.array(d.travel, dtype=float),
                             np.array([c.J_eps, c.J_theta, c.J_phi]),

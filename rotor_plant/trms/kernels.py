@@ -42,7 +42,8 @@ def pack_model(p: object, c: object) -> Array:
 def accelerations_k(k: Array, av: float, dav: float, dah: float, wm: float, wr: float,
                     tau_m: float, tau_r: float, torque_pitch: float,
                     torque_yaw: float) -> tuple[float, float, float, float]:
-    """``(alpha_v'', alpha_h'', omega_m', omega_r')`` of (1); see ``trms_model.accelerations``."""
+    """``(alpha_v'', alpha_h'', omega_m', omega_r')`` of (1); see
+    ``rotor_plant.trms.model.accelerations``."""
     s, co = math.sin(av), math.cos(av)
     fm, fr = wm * abs(wm), wr * abs(wr)
     a1, a2, a3, a4, a5, a6, a7 = k[K_A1], k[K_A2], k[K_A3], k[K_A4], k[K_A5], k[K_A6], k[K_A7]

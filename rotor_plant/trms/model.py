@@ -135,7 +135,7 @@ class TrmsModel:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c", derive_constants(self.params))
-        # The coefficients as the compiled kernels take them (trms_kernels).
+        # The coefficients as the compiled kernels take them (rotor_plant.trms.kernels).
         object.__setattr__(self, "k", pack_model(self.params, self.c))
 
 

@@ -148,7 +148,7 @@ class TrmsRig:
                    2 * math.pi / params.encoders.yaw_counts_per_rev)
         self._yaw0 = float(self.x[1])
         d, lim = params.disturbance, params.limits
-        # The arrays the compiled kernels take (trms_kernels), made once.
+        # The arrays the compiled kernels take (rotor_plant.trms.kernels), made once.
         self.kernel_args = (self.model.k,
                             np.array([*pack_motor(params.motor_main),
                                       *pack_motor(params.motor_tail)]),
