@@ -113,6 +113,31 @@ def _tier_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch)
         monkeypatch.setattr(sys.modules["rclpy"], "init", refuse("starts rclpy", "dds"))
 
 
+class LeakedSchedulingError(AssertionError):
+    """A test left the test process under another scheduling policy."""
+
+
+@pytest.fixture(autouse=True)
+def _scheduling_guard(request: pytest.FixtureRequest) -> Iterator[None]:
+    """A node built in the test process (a plant, a controller) moves every thread of the
+    process to SCHED_FIFO unless told ``realtime_priority:=0``; the later tests of the
+    worker then ran real-time, and their processes inherited it (test_rt_sched failed
+    for what a test before it did). The test that does so fails, and the policy is put
+    back for the others."""
+    before = os.sched_getscheduler(0)
+    yield
+    after = os.sched_getscheduler(0)
+    if after == before:
+        return
+    for task in Path("/proc/self/task").iterdir():
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(int(task.name), before, os.sched_param(0))
+    raise LeakedSchedulingError(
+        f"{request.node.nodeid} left the test process under scheduling policy "
+        f"{after} (was {before}): give the nodes it builds in this "
+        "process realtime_priority:=0")
+
+
 def claim_domain() -> tuple[int, int]:
     """Claim a ROS domain no other test on this host holds: an exclusive ``flock`` on one
     file per domain, held until released (or until the process dies, when the kernel drops

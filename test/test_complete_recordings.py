@@ -222,7 +222,8 @@ def test_no_periodic_status_goes_out_after_the_plants_last_word(ros_env, ros_nod
     ros_node.create_subscription(DiagnosticArray, "/trms/diagnostics", got.append,
                                  contract_qos())
     argv = ["trms_node", "--ros-args", "--params-file", str(ROOT / "config" / "trms.yaml"),
-            "-p", "diagnostics_rate:=0.1"]           # the test's statuses only
+            "-p", "diagnostics_rate:=0.1",           # the test's statuses only
+            "-p", "realtime_priority:=0"]            # the test process stays as it is
     monkeypatch.setattr(sys, "argv", argv)
     rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     node = make_node()

@@ -115,7 +115,9 @@ def test_bad_parameters_are_refused_naming_the_value_and_what_was_expected(
     import rclpy
 
     factory = getattr(importlib.import_module(module), FACTORY[module])
-    argv = [module, "--ros-args", *_argv(params, args, tmp_path)]
+    # realtime_priority:=0: a node that got further would move this process to SCHED_FIFO.
+    argv = [module, "--ros-args", *_argv(params, args, tmp_path), "-p",
+            "realtime_priority:=0"]
     monkeypatch.setattr(sys, "argv", argv)     # what a node reads its given values from
     rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     try:
