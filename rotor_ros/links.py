@@ -145,6 +145,12 @@ class LinkGate:
         self._timer = node.create_timer(_PERIOD, self._check)
 
     def _check(self) -> None:
+        if self.joined:
+            # A tick queued before the timer was destroyed (the EventsExecutor queues a
+            # late timer's expirations, as after a freeze) must not join a second time:
+            # a second subscription answered each later sample twice (837 answers to a
+            # plant's 500 samples in a loaded suite).
+            return
         states = [(lk, link_missing(self.node, lk)) for lk in self.links]
         missing = next((m for _, m in states if m), "")
         self._steady = 0 if missing else self._steady + 1

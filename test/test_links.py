@@ -93,3 +93,18 @@ def test_a_controller_takes_samples_only_once_its_answers_reach_the_plant(
                                                 velocity=[0.0] * len(rig.tacho_joints)))
     assert ros_node.spin_until(lambda: bool(answers), 30), "the first answer was lost"
     assert len(answers[0].data) == len(rig.command_names)
+
+
+def test_a_gate_joins_once_whatever_ticks_come_after(ros_node) -> None:
+    """A tick of the gate's timer that comes after it joined (queued before the timer was
+    destroyed, as a late timer's expirations are after a freeze) must not join again: a
+    second sample subscription answered each later sample twice (837 answers to a
+    lock-step plant's 500 samples, in a loaded suite)."""
+    from rotor_ros.links import LinkGate
+
+    joins: list[int] = []
+    gate = LinkGate(ros_node, [], 5.0, lambda: joins.append(1))
+    assert ros_node.spin_until(lambda: gate.joined, 10)
+    for _ in range(3):
+        gate._check()                       # the late ticks themselves
+    assert joins == [1]
