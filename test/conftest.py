@@ -262,6 +262,24 @@ def ros_node(ros_env: dict[str, str]):
     rclpy.shutdown(context=ctx)
 
 
+@contextlib.contextmanager
+def ros_args_in_process(ros_env: dict[str, str], monkeypatch: pytest.MonkeyPatch,
+                        name: str, *ros_args: str) -> Iterator[None]:
+    """rclpy initialised in the test process as a node's ``main()`` initialises it, with
+    ``name --ros-args ROS_ARGS`` (also as ``sys.argv``: our nodes read their given values
+    from it) and ``realtime_priority:=0`` (a node built here would otherwise move the test
+    process to SCHED_FIFO: ``_scheduling_guard``); shut down afterwards."""
+    import rclpy
+
+    argv = [name, "--ros-args", *ros_args, "-p", "realtime_priority:=0"]
+    monkeypatch.setattr(sys, "argv", argv)
+    rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
+    try:
+        yield
+    finally:
+        rclpy.shutdown()
+
+
 def run_cli(main: Callable[[list[str]], object], *argv: str
             ) -> subprocess.CompletedProcess[str]:
     """Run a console script's ``main(argv)`` in this process as its command line would run:

@@ -13,7 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from conftest import ROOT, leftover_nodes, run_cli
+from conftest import ROOT, leftover_nodes, ros_args_in_process, run_cli
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -212,7 +212,6 @@ def test_no_periodic_status_goes_out_after_the_plants_last_word(ros_env, ros_nod
     being made and being published while the final one goes out."""
     import threading
 
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
 
     from rotor_plant.trms.node import make_node
@@ -221,44 +220,41 @@ def test_no_periodic_status_goes_out_after_the_plants_last_word(ros_env, ros_nod
     got: list[DiagnosticArray] = []
     ros_node.create_subscription(DiagnosticArray, "/trms/diagnostics", got.append,
                                  contract_qos())
-    argv = ["trms_node", "--ros-args", "--params-file", str(ROOT / "config" / "trms.yaml"),
-            "-p", "diagnostics_rate:=0.1",           # the test's statuses only
-            "-p", "realtime_priority:=0"]            # the test process stays as it is
-    monkeypatch.setattr(sys, "argv", argv)
-    rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
-    node = make_node()
-    try:
-        assert ros_node.spin_until(lambda: node.pub_diag.get_subscription_count() > 0, 30)
-        made, final_sent = threading.Event(), threading.Event()
-        make = node.diagnostic_values
+    with ros_args_in_process(ros_env, monkeypatch, "trms_node", "--params-file",
+                             str(ROOT / "config" / "trms.yaml"),
+                             "-p", "diagnostics_rate:=0.1"):    # the test's statuses only
+        node = make_node()
+        try:
+            assert ros_node.spin_until(lambda: node.pub_diag.get_subscription_count() > 0, 30)
+            made, final_sent = threading.Event(), threading.Event()
+            make = node.diagnostic_values
 
-        def held_values() -> dict[str, str]:
-            values = make()
-            if threading.current_thread().name == "periodic":
-                made.set()
-                final_sent.wait(2.0)       # the final status overtakes this one, if it can
-            return values
+            def held_values() -> dict[str, str]:
+                values = make()
+                if threading.current_thread().name == "periodic":
+                    made.set()
+                    final_sent.wait(2.0)       # the final status overtakes this one, if it can
+                return values
 
-        node.diagnostic_values = held_values
-        periodic = threading.Thread(target=node.publish_diagnostics, name="periodic")
-        periodic.start()
-        assert made.wait(10)
-        node.core.finished = True         # the run is over (stop_after reached)
-        node.publish_diagnostics(final=True)
-        final_sent.set()
-        periodic.join(10)
-        node.publish_diagnostics()        # a later periodic status: not published
-        node.publish_diagnostics(final=True)     # a second final word, as a sentinel
+            node.diagnostic_values = held_values
+            periodic = threading.Thread(target=node.publish_diagnostics, name="periodic")
+            periodic.start()
+            assert made.wait(10)
+            node.core.finished = True         # the run is over (stop_after reached)
+            node.publish_diagnostics(final=True)
+            final_sent.set()
+            periodic.join(10)
+            node.publish_diagnostics()        # a later periodic status: not published
+            node.publish_diagnostics(final=True)     # a second final word, as a sentinel
 
-        def finished(msg: DiagnosticArray) -> bool:
-            return {kv.key: kv.value for kv in msg.status[0].values}["finished"] == "true"
+            def finished(msg: DiagnosticArray) -> bool:
+                return {kv.key: kv.value for kv in msg.status[0].values}["finished"] == "true"
 
-        # One writer's messages arrive in order: once the sentinel is here, so is every
-        # status published before it.
-        assert ros_node.spin_until(lambda: sum(map(finished, got)) >= 2, 10)
-        first = next(k for k, m in enumerate(got) if finished(m))
-        assert all(finished(m) for m in got[first:]), [m.status[0].message for m in got]
-    finally:
-        node.stop_publishing()
-        node.destroy_node()
-        rclpy.shutdown()
+            # One writer's messages arrive in order: once the sentinel is here, so is every
+            # status published before it.
+            assert ros_node.spin_until(lambda: sum(map(finished, got)) >= 2, 10)
+            first = next(k for k, m in enumerate(got) if finished(m))
+            assert all(finished(m) for m in got[first:]), [m.status[0].message for m in got]
+        finally:
+            node.stop_publishing()
+            node.destroy_node()

@@ -4,12 +4,11 @@ was expected (and the file); a controller without a plant says where it listens.
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
 import pytest
-from conftest import CONFIG
+from conftest import CONFIG, ros_args_in_process
 from diagnostic_msgs.msg import DiagnosticArray
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -112,19 +111,10 @@ def test_bad_parameters_are_refused_naming_the_value_and_what_was_expected(
     the next test, a process per kind of refusal)."""
     import importlib
 
-    import rclpy
-
     factory = getattr(importlib.import_module(module), FACTORY[module])
-    # realtime_priority:=0: a node that got further would move this process to SCHED_FIFO.
-    argv = [module, "--ros-args", *_argv(params, args, tmp_path), "-p",
-            "realtime_priority:=0"]
-    monkeypatch.setattr(sys, "argv", argv)     # what a node reads its given values from
-    rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
-    try:
-        with pytest.raises(ConfigError) as err:
-            factory().destroy_node()
-    finally:
-        rclpy.shutdown()
+    with (ros_args_in_process(ros_env, monkeypatch, module, *_argv(params, args, tmp_path)),
+          pytest.raises(ConfigError) as err):
+        factory().destroy_node()
     text = " ".join(str(err.value).split())
     assert all(w in text for w in words), text
 
