@@ -89,6 +89,28 @@ class SensorMsg:
     received_ns: int = 0
 
 
+class FirstSamples:
+    """When to give up waiting for a back end's first samples.
+
+    ``wait`` [s] bounds the first sample from ``start`` (monotonic seconds); every sample that
+    arrives then gives the next one ``grace`` seconds more. A back end slow to start (a replay
+    reading its bag on a loaded machine) is so not judged on the few samples that beat the
+    deadline, and one that goes quiet after a few is still given up on within ``grace``.
+    """
+
+    def __init__(self, start: float, wait: float, grace: float = 1.0) -> None:
+        self.deadline = start + wait
+        self.grace = grace
+        self.seen = 0
+
+    def expired(self, now: float, samples: int) -> bool:
+        """Whether to stop waiting at ``now`` [s] with ``samples`` received so far."""
+        if samples > self.seen:
+            self.seen = samples
+            self.deadline = max(self.deadline, now + self.grace)
+        return now >= self.deadline
+
+
 def _result(name: str, problems: Sequence[str], good: str) -> CheckResult:
     return CheckResult(name, not problems, "; ".join(problems) if problems else good)
 

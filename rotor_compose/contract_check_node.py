@@ -218,8 +218,10 @@ def run_checks(rig: str, namespace: str | None = None, duration: float = 2.0,
                 return
 
     try:
-        end = time.monotonic() + wait
-        while len(probe.enc) < 10 and time.monotonic() < end and alive():
+        # ``wait`` bounds the first sample, each sample gives the next a second more.
+        first = cf.FirstSamples(time.monotonic(), wait)
+        while (len(probe.enc) < 10 and not first.expired(time.monotonic(), len(probe.enc))
+               and alive()):
             spin(0.05)
         if len(probe.enc) < 10:
             return [CheckResult("samples", False, f"{len(probe.enc)} encoder samples within "
@@ -286,7 +288,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensors-only", action="store_true", help="skip the command half "
                     "(a bag replay)")
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the first "
-                    "samples (default 30)")
+                    "sample (default 30); each sample gives the next one a second more")
     ap.add_argument("--json", action="store_true", help="print the results as JSON")
     return ap
 

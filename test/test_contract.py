@@ -15,8 +15,15 @@ import sys
 import numpy as np
 import pytest
 from conftest import CONFIG, ROOT
+from numpy.testing import assert_allclose
 
-from rotor_compose.conformance import RIG_SPECS, SensorMsg, check_samples, check_stamps
+from rotor_compose.conformance import (
+    RIG_SPECS,
+    FirstSamples,
+    SensorMsg,
+    check_samples,
+    check_stamps,
+)
 
 KIT_DRIVER = ROOT / "test" / "kit_driver.py"
 
@@ -68,6 +75,23 @@ def test_the_samples_check_counts_missing_samples_on_the_stamps(steps, ok, warni
     assert (results["samples"].ok, results["samples"].warning) == (ok, warning), results
     # Judged, the rest is checked too; too few, nothing else is claimed.
     assert ("stamps" in results) == ok
+
+
+@pytest.mark.parametrize(("arrivals", "given_up_at"), [
+    ([], 30.0),                               # nothing: the wait bounds the first sample
+    ([29.9, 29.91, 29.92], 30.92),            # a late start: judged on what follows
+    ([2.0, 2.1, 9.0], 30.0),                  # gaps inside the wait: the wait holds
+    ([29.0, 40.0], 30.0),                     # quiet for more than a second: given up
+])
+def test_a_back_end_slow_to_start_is_waited_for_past_the_first_samples(arrivals,
+                                                                       given_up_at) -> None:
+    """The idle flake of issue 28: a bag replay on a loaded machine sent its first samples
+    just before the 30 s deadline and was failed with "8 encoder samples within 30 s"."""
+    first = FirstSamples(0.0, 30.0)
+    for now in np.arange(0.0, 60.0, 0.01):
+        if first.expired(now, sum(t <= now for t in arrivals)):
+            break
+    assert_allclose(now, given_up_at, atol=0.011)
 
 
 def contract_check(ros_env, rig: str, backend: list[str], *extra: str) -> dict[str, dict]:
