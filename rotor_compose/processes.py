@@ -25,3 +25,14 @@ def stop(proc: subprocess.Popen[Any], timeout: float, sig: int = signal.SIGINT) 
             proc.kill()
             proc.wait(5.0)
     return int(proc.returncode)
+
+
+def stop_all(procs: dict[str, subprocess.Popen[Any]], timeout: float,
+             sig: int = signal.SIGINT) -> dict[str, int]:
+    """:func:`stop` for several processes at once: each is sent ``sig`` before any is
+    waited for (their clean exits overlap), each then waits up to ``timeout`` [s] from the
+    signal. The exit codes by name."""
+    for proc in procs.values():
+        if proc.poll() is None:
+            proc.send_signal(sig)
+    return {name: stop(proc, timeout, sig) for name, proc in procs.items()}

@@ -8,8 +8,8 @@ Starts the plant node, the controller node and (helicopter with adaptation)
 the identifier node as separate processes, as a launch file would; watches
 their topics from a monitor node in this process; lets the plant end the run
 after the scenario's duration; stops the other nodes; and prints the figures
-of what went over DDS. ``--bag`` records every topic of the run (the plant
-starts only once the recorder is subscribed to everything, so that nothing is
+of what went over DDS. ``--bag`` records every topic of the run (the plant's
+run starts only once the recorder is subscribed to everything, so that nothing is
 missed); ``--foxglove`` serves the live graph to Foxglove.
 
 The figures printed (settling time, rms and peak error after the scenario's
@@ -40,7 +40,7 @@ from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
 from rotor_compose import heli_loop, trms_loop
 from rotor_compose.heli_report import format_heli_summary
-from rotor_compose.processes import stop
+from rotor_compose.processes import stop, stop_all
 from rotor_compose.sim import add_run_arguments, emit_run, format_summary, scenario_for
 from rotor_control.mfc.estimates import MfcNodeParams
 from rotor_plant.plant_params import PlantNodeParams
@@ -212,21 +212,13 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         return subprocess.Popen(node_command(n.module, n.params_file, n.overrides), env=env,
                                 stdout=out, stderr=subprocess.STDOUT)
 
-    t_start = time.monotonic()
-    procs: dict[str, subprocess.Popen[bytes]] = {}
-    if graph.recorder is not None:
-        waiters.append(graph.recorder.fqn)
-        procs["recorder"] = start(graph.recorder)
-    procs.update({n.name: start(n) for n in graph.others})
-    # The plant waits for the subscribers of its samples, but the monitor and the
-    # recorder also read topics the other nodes publish: start the plant only once
-    # they are matched with all of them, or the first seconds are lost.
     recorder = graph.recorder.fqn if graph.recorder is not None else None
-    matched = time.monotonic() + 30.0
-    while not monitor.all_matched(recorder) and time.monotonic() < matched:
-        session.spin_once(0.05)
-        if any(p.poll() is not None for p in procs.values()):
-            break
+    if recorder is not None:
+        waiters.append(recorder)
+    # The plant waits for the subscribers of its samples: the monitor's come only once the
+    # monitor (and the recorder) is matched with every other node's topics, or the first
+    # seconds of those would be lost. So the plant starts up beside the other nodes (a
+    # second or two of imports and kernel loading) and its run starts once they are ready.
     graph.plant.overrides["await_subscribers"] = ",".join(waiters)
     if recorder is not None and mode == "lockstep":
         # /clock appears with the plant: without this its first samples miss the bag.
@@ -236,7 +228,18 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
         # 6-8 lacked 4573 and 987 samples (docs/recording.md).
         graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
+    t_start = time.monotonic()
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    if graph.recorder is not None:
+        procs["recorder"] = start(graph.recorder)
+    procs.update({n.name: start(n) for n in graph.others})
     plant = procs[graph.plant.name] = start(graph.plant)
+    matched = time.monotonic() + 30.0
+    while not monitor.all_matched(recorder) and time.monotonic() < matched:
+        session.spin_once(0.05)
+        if any(p.poll() is not None for p in procs.values()):
+            break
+    monitor.subscribe_plant_samples()
     # Real time: the run lasts its duration; lock-step at least 2x faster. The
     # margin covers discovery and start-up.
     deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
@@ -281,9 +284,9 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                 break
     finally:
         # The recorder last: it records the others' last words.
-        order = sorted(procs, key=lambda name: name == "recorder")
-        codes = {name: stop(procs[name], 75.0 if name == "recorder" else 5.0)
-                 for name in order}
+        codes = stop_all({k: p for k, p in procs.items() if k != "recorder"}, 5.0)
+        if "recorder" in procs:
+            codes["recorder"] = stop(procs["recorder"], 75.0)
         session.close()
     plant_status = _plant_status(monitor)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
