@@ -264,14 +264,16 @@ def ros_node(ros_env: dict[str, str]):
 
 @contextlib.contextmanager
 def ros_args_in_process(ros_env: dict[str, str], monkeypatch: pytest.MonkeyPatch,
-                        name: str, *ros_args: str) -> Iterator[None]:
+                        name: str, *ros_args: str, realtime: bool = True) -> Iterator[None]:
     """rclpy initialised in the test process as a node's ``main()`` initialises it, with
     ``name --ros-args ROS_ARGS`` (also as ``sys.argv``: our nodes read their given values
-    from it) and ``realtime_priority:=0`` (a node built here would otherwise move the test
-    process to SCHED_FIFO: ``_scheduling_guard``); shut down afterwards."""
+    from it) and, for a node with real-time scheduling (``realtime``), ``realtime_priority:=0``
+    (built here, it would otherwise move the test process to SCHED_FIFO:
+    ``_scheduling_guard``); shut down afterwards."""
     import rclpy
 
-    argv = [name, "--ros-args", *ros_args, "-p", "realtime_priority:=0"]
+    argv = [name, "--ros-args", *ros_args,
+            *(["-p", "realtime_priority:=0"] if realtime else [])]
     monkeypatch.setattr(sys, "argv", argv)
     rclpy.init(args=argv, domain_id=int(ros_env["ROS_DOMAIN_ID"]))
     try:

@@ -36,18 +36,31 @@ def _wait_log(proc, text: str, timeout: float) -> bool:
     return False
 
 
-@pytest.mark.parametrize(("module", "params", "args"), [
-    ("rotor_plant.trms.node", "trms.yaml", ["-p", "model.m_mr:=1", "-p", "plant_rate:=1000"]),
-    ("rotor_plant.heli3dof.node", "heli3dof.yaml", ["-p", "constants.M_c:=2"]),
-    ("rotor_control.tsmc.node", "tsmc.yaml", ["-p", "hold_time:=1"]),
-    ("rotor_control.mfc.node", "mfc.yaml", ["-p", "hold_time:=1"]),
-    ("rotor_ident.rls_node", "rls.yaml", ["-p", "max_trace:=1000"]),
+@pytest.mark.parametrize(("module", "params", "name", "value"), [
+    ("rotor_plant.trms.node", "trms.yaml", "model.m_mr", 1),
+    ("rotor_plant.trms.node", "trms.yaml", "plant_rate", 1000),
+    ("rotor_plant.heli3dof.node", "heli3dof.yaml", "constants.M_c", 2),
+    ("rotor_control.tsmc.node", "tsmc.yaml", "hold_time", 1),
+    ("rotor_control.mfc.node", "mfc.yaml", "hold_time", 1),
+    ("rotor_ident.rls_node", "rls.yaml", "max_trace", 1000),
 ])
-def test_every_node_takes_an_integer_for_a_float(module, params, args, procs) -> None:
-    proc = procs.node(module, *args, params_file=CONFIG / params)
-    assert _wait_log(proc, " up", 60), _log(proc)
-    assert procs.stop(proc) == 0
-    assert not any("Traceback" in ln or "refusing" in ln for ln in _log(proc))
+def test_every_node_takes_an_integer_for_a_float(module, params, name, value, ros_env,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """``-p hold_time:=1`` is what a user types for 1.0 s: taken, as the float."""
+    import importlib
+
+    factory = getattr(importlib.import_module(module), FACTORY[module])
+    # The identifier has no real-time thread (no realtime_priority to set).
+    with ros_args_in_process(ros_env, monkeypatch, module, "--params-file",
+                             str(CONFIG / params), "-p", f"{name}:={value}",
+                             realtime=module != "rotor_ident.rls_node"):
+        node = factory()
+        try:
+            got = node.get_parameter(name).value
+        finally:
+            node.destroy_node()
+    assert isinstance(got, float), type(got)
+    assert got == value
 
 
 def test_an_integer_in_the_yaml_file_ends_the_run(procs, tmp_path: Path) -> None:
@@ -85,7 +98,8 @@ BAD = [
 
 # What a node's main() builds (rotor_ros.runner.run_node calls it inside rclpy.init).
 FACTORY = {"rotor_plant.trms.node": "make_node", "rotor_plant.heli3dof.node": "make_node",
-           "rotor_control.tsmc.node": "TsmcNode"}
+           "rotor_control.tsmc.node": "TsmcNode", "rotor_control.mfc.node": "MfcNode",
+           "rotor_ident.rls_node": "RlsNode"}
 
 
 def _argv(params: str | None, args: list[str], tmp_path: Path) -> list[str]:
