@@ -64,21 +64,26 @@ def test_brunovsky_transform_makes_triple_integrators(paper_design) -> None:
 
 def _simulate_triple(x0: list[float], l2: float, l3: float, T: float, h: float = 1e-4
                      ) -> tuple[np.ndarray, float]:
-    x = np.array(x0, float)
-
-    def f(x: np.ndarray) -> np.ndarray:
-        return np.array([x[1], x[2], finite_time_input(x[0], x[1], x[2], l2, l3)])
-
+    """RK4 of the triple integrator under law (8): the state at ``T`` and the first time
+    every state is below 1e-8 (inf if never). Plain floats: 80 000 steps of small numpy
+    arrays took 10 s."""
+    a, b, c = (float(v) for v in x0)
+    u = finite_time_input
     t_reach = math.inf
     for k in range(round(T / h)):
-        k1 = f(x)
-        k2 = f(x + h / 2 * k1)
-        k3 = f(x + h / 2 * k2)
-        k4 = f(x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if t_reach == math.inf and np.max(np.abs(x)) < 1e-8:
+        k1 = (b, c, u(a, b, c, l2, l3))
+        a2, b2, c2 = a + h / 2 * k1[0], b + h / 2 * k1[1], c + h / 2 * k1[2]
+        k2 = (b2, c2, u(a2, b2, c2, l2, l3))
+        a3, b3, c3 = a + h / 2 * k2[0], b + h / 2 * k2[1], c + h / 2 * k2[2]
+        k3 = (b3, c3, u(a3, b3, c3, l2, l3))
+        a4, b4, c4 = a + h * k3[0], b + h * k3[1], c + h * k3[2]
+        k4 = (b4, c4, u(a4, b4, c4, l2, l3))
+        a += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        b += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        c += h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        if t_reach == math.inf and max(abs(a), abs(b), abs(c)) < 1e-8:
             t_reach = (k + 1) * h
-    return x, t_reach
+    return np.array([a, b, c]), t_reach
 
 
 @pytest.mark.parametrize(("l2", "l3"), [(1.6, 6.0), (1.2, 8.0)])
