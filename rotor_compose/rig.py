@@ -270,15 +270,19 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         # Drain what is still in flight: at least until the plant's last word (its final
         # diagnostics, what a recording is checked against; on a loaded machine it came
         # later than 0.5 s after the plant's exit, and the run's account was lost) and
-        # until the samples stop coming (a monitor starved of CPU was a second behind
-        # when the plant exited, and the run's last second was cut off). At most 10 s.
+        # until nothing comes on any watched topic (a monitor starved of CPU was a second
+        # behind when the plant exited, and the run's last second was cut off; with only
+        # the samples watched, a lock-step helicopter run in the suite lacked its last 43
+        # rows, the controller's state for them still in flight, we think: not reproduced).
+        # At most 10 s.
         t_drain = quiet_since = time.monotonic()
-        held = len(samples)
+        stores = list(monitor.samples.values())
+        held = sum(map(len, stores))
         while time.monotonic() - t_drain < DRAIN_MAX_S:
             session.spin_once(0.05)
             now = time.monotonic()
-            if len(samples) != held:
-                held, quiet_since = len(samples), now
+            if sum(map(len, stores)) != held:
+                held, quiet_since = sum(map(len, stores)), now
             if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
                     and _last_word(_plant_status(monitor))):
                 break
