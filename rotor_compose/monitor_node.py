@@ -15,9 +15,6 @@ from rotor_base import contract
 from rotor_base.stamps import msg_ns
 from rotor_ros.qos import contract_qos
 
-# The topics the plant samples on (relative names, as rig's graphs give them).
-_PLANT_SAMPLES = frozenset({contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS})
-
 
 class Monitor(Node):
     """Keeps every sample of some JointState topics, keyed by stamp [ns].
@@ -33,15 +30,13 @@ class Monitor(Node):
 
     def __init__(self, context: Context, namespace: str, topics: Mapping[str, str]) -> None:
         super().__init__("rig_monitor", namespace=namespace, context=context)
-        self._qos = qos = contract_qos(depth=1000)
+        qos = contract_qos(depth=1000)
         self.samples: dict[str, dict[int, list[float]]] = {t: {} for t in topics}
         self.commands = 0
-        # The plant's samples are subscribed only by subscribe_plant_samples(): rig starts
-        # the plant with the other nodes, and the plant waits for these subscriptions.
-        self._plant_samples = {t: f for t, f in topics.items() if t in _PLANT_SAMPLES}
         for topic, field in topics.items():
-            if topic not in self._plant_samples:
-                self._subscribe(topic, field)
+            self.create_subscription(
+                JointState, topic,
+                lambda m, store=self.samples[topic], f=field: self._store(store, m, f), qos)
         self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
                                  self._on_cmd, qos)
         # The nodes' newest diagnostics, by status name: the run's counters (a lock-step
@@ -53,22 +48,6 @@ class Monitor(Node):
         # node publishes diagnostics).
         self.plant_topics = (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS,
                              contract.TOPIC_DIAGNOSTICS)
-
-    def _subscribe(self, topic: str, field: str) -> None:
-        self.create_subscription(
-            JointState, topic,
-            lambda m, store=self.samples[topic], f=field: self._store(store, m, f), self._qos)
-
-    def subscribe_plant_samples(self) -> None:
-        """Subscribe the plant's sample topics (encoders, tachometers), once.
-
-        A plant that awaits this node (``await_subscribers``) starts its run only after
-        this: ``rig`` calls it once :meth:`all_matched` holds, so the plant's process
-        starts up beside the others' and its first sample still finds every reader.
-        """
-        for topic, field in self._plant_samples.items():
-            self._subscribe(topic, field)
-        self._plant_samples = {}
 
     def all_matched(self, recorder: str | None = None) -> bool:
         """Every subscription not fed by the plant has all its publishers matched.

@@ -8,8 +8,8 @@ Starts the plant node, the controller node and (helicopter with adaptation)
 the identifier node as separate processes, as a launch file would; watches
 their topics from a monitor node in this process; lets the plant end the run
 after the scenario's duration; stops the other nodes; and prints the figures
-of what went over DDS. ``--bag`` records every topic of the run (the plant's
-run starts only once the recorder is subscribed to everything, so that nothing is
+of what went over DDS. ``--bag`` records every topic of the run (the plant
+starts only once the recorder is subscribed to everything, so that nothing is
 missed); ``--foxglove`` serves the live graph to Foxglove.
 
 The figures printed (settling time, rms and peak error after the scenario's
@@ -212,13 +212,24 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         return subprocess.Popen(node_command(n.module, n.params_file, n.overrides), env=env,
                                 stdout=out, stderr=subprocess.STDOUT)
 
+    t_start = time.monotonic()
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    if graph.recorder is not None:
+        waiters.append(graph.recorder.fqn)
+        procs["recorder"] = start(graph.recorder)
+    procs.update({n.name: start(n) for n in graph.others})
+    # The plant waits for the subscribers of its samples, but the monitor and the
+    # recorder also read topics the other nodes publish: start the plant only once
+    # they are matched with all of them, or the first seconds are lost. (Started beside
+    # the others, gated by a subscription rig made once the monitor was matched, the
+    # plant sent sample 0 before the controller's state writer had matched the monitor:
+    # 2-4 of 500 rows lost in 1 of 5 runs. The plant's start-up is that margin here.)
     recorder = graph.recorder.fqn if graph.recorder is not None else None
-    if recorder is not None:
-        waiters.append(recorder)
-    # The plant waits for the subscribers of its samples: the monitor's come only once the
-    # monitor (and the recorder) is matched with every other node's topics, or the first
-    # seconds of those would be lost. So the plant starts up beside the other nodes (a
-    # second or two of imports and kernel loading) and its run starts once they are ready.
+    matched = time.monotonic() + 30.0
+    while not monitor.all_matched(recorder) and time.monotonic() < matched:
+        session.spin_once(0.05)
+        if any(p.poll() is not None for p in procs.values()):
+            break
     graph.plant.overrides["await_subscribers"] = ",".join(waiters)
     if recorder is not None and mode == "lockstep":
         # /clock appears with the plant: without this its first samples miss the bag.
@@ -228,18 +239,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
         # 6-8 lacked 4573 and 987 samples (docs/recording.md).
         graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
-    t_start = time.monotonic()
-    procs: dict[str, subprocess.Popen[bytes]] = {}
-    if graph.recorder is not None:
-        procs["recorder"] = start(graph.recorder)
-    procs.update({n.name: start(n) for n in graph.others})
     plant = procs[graph.plant.name] = start(graph.plant)
-    matched = time.monotonic() + 30.0
-    while not monitor.all_matched(recorder) and time.monotonic() < matched:
-        session.spin_once(0.05)
-        if any(p.poll() is not None for p in procs.values()):
-            break
-    monitor.subscribe_plant_samples()
     # Real time: the run lasts its duration; lock-step at least 2x faster. The
     # margin covers discovery and start-up.
     deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
@@ -270,19 +270,15 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         # Drain what is still in flight: at least until the plant's last word (its final
         # diagnostics, what a recording is checked against; on a loaded machine it came
         # later than 0.5 s after the plant's exit, and the run's account was lost) and
-        # until nothing comes on any watched topic (a monitor starved of CPU was a second
-        # behind when the plant exited, and the run's last second was cut off; with only
-        # the samples watched, a lock-step helicopter run in the suite lacked its last 43
-        # rows, the controller's state for them still in flight, we think: not reproduced).
-        # At most 10 s.
+        # until the samples stop coming (a monitor starved of CPU was a second behind
+        # when the plant exited, and the run's last second was cut off). At most 10 s.
         t_drain = quiet_since = time.monotonic()
-        stores = list(monitor.samples.values())
-        held = sum(map(len, stores))
+        held = len(samples)
         while time.monotonic() - t_drain < DRAIN_MAX_S:
             session.spin_once(0.05)
             now = time.monotonic()
-            if sum(map(len, stores)) != held:
-                held, quiet_since = sum(map(len, stores)), now
+            if len(samples) != held:
+                held, quiet_since = len(samples), now
             if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
                     and _last_word(_plant_status(monitor))):
                 break
