@@ -18,12 +18,13 @@ R = TypeVar("R")
 
 
 def run_lockstep(core: PlantCore, read: Callable[[], R],
-                 answer: Callable[[float, R], Sequence[float]]) -> None:
+                 answer: Callable[[float, R], Sequence[float] | None]) -> None:
     """Run ``core`` to its end in the lock-step order, in one process.
 
     Sample k (read through the injected faults, stamped as a node stamps it)
     goes to ``answer(t, reading)``, whose command answers it; the plant then
-    integrates to sample k+1. A dropped sample gets no answer. This is the
+    integrates to sample k+1. A dropped sample gets no answer, nor does one whose
+    ``answer`` returns ``None`` (it may have commanded ``core`` itself). This is the
     order of the lock-step handshake over DDS, which is why ``rotor_sim`` and
     ``rig --mode lockstep`` give the same trajectories.
     """
@@ -36,7 +37,9 @@ def run_lockstep(core: PlantCore, read: Callable[[], R],
     while not core.finished:
         t, r = pending.pop()
         if r is not None:
-            core.command(list(answer(t, r)))
+            cmd = answer(t, r)
+            if cmd is not None:
+                core.command(list(cmd))
         core.step_sample(on_sample)
 
 

@@ -1,6 +1,7 @@
 """``rotor_sim``: closed-loop runs in one process, without ROS.
 
     rotor_sim trms [--scenario pitch_disturbance] [--seed N] [--json] [--csv FILE]
+    rotor_sim trms --controller my_pkg.my_law:MyController [--scenario ...] [--json]
     rotor_sim heli3dof [--scenario nominal] [--adaptation none|differential|integral|
                        integral_disturbance] [--compare] [--json] [--csv FILE]
 
@@ -91,6 +92,26 @@ def _run_trms(args: argparse.Namespace, scenario: Scenario) -> None:
         summary))
 
 
+def _run_any(args: argparse.Namespace, scenario: Scenario) -> None:
+    from rotor_compose.any_controller import ControllerOutputError, load_controller, simulate
+
+    factory = load_controller(args.controller)
+    t0 = time.perf_counter()
+    try:
+        res = simulate(factory, args.rig, scenario, args.seed, args.params_file)
+    except ControllerOutputError as err:
+        sys.stderr.write(f"rotor_sim: {args.controller}: {err}\n")
+        sys.exit(1)
+    wall = time.perf_counter() - t0
+    summary = {"controller": args.controller, **res.summary, "wall_time": wall}
+    counters = ("clamped_commands", "rejected_length", "rejected_nonfinite", "watchdog_trips",
+                "unanswered_samples")
+    emit_run(args, summary, res.rows, res.columns, lambda: "\n".join([
+        format_summary(f"rotor_sim trms --controller {args.controller}, scenario "
+                       f"{scenario.name}, seed {args.seed} ({wall:.2f} s wall)", summary),
+        "  plant: " + ", ".join(f"{k} {summary[k]}" for k in counters)]))
+
+
 def _run_heli(args: argparse.Namespace, scenario: Scenario) -> None:
     schemes = heli_loop.ADAPTATIONS if args.compare else (args.adaptation,)
     summaries: list[dict[str, Any]] = []
@@ -171,6 +192,10 @@ def main(argv: Sequence[str] | None = None) -> None:
                                  epilog="The figures, their names and definitions: "
                                  "docs/figures.md.")
     add_run_arguments(ap)
+    ap.add_argument("--controller", metavar="MODULE:CLASS", help="trms: run your controller "
+                    "instead of TSMC (a class built from a ControllerContext, with "
+                    "command_for(sample); docs/controllers.md); the figures are computed "
+                    "from the contract's signals alone")
     ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
                     "the three schemes, print the comparison table")
     ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file (with "
@@ -196,12 +221,18 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.rig == "trms" and (args.compare or args.adaptation != "none"
                                or args.identifier_params):
         ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
+    if args.controller and (args.rig != "trms" or args.runs is not None
+                            or args.controller_params):
+        ap.error("--controller runs one trms run (not with --runs or --controller-params)")
     if args.compare and args.csv:
         ap.error("--csv writes one run; it does not combine with --compare")
     try:
         scenario = scenario_for(args.rig, args.scenario, args.duration)
         if args.runs is not None:
             _run_montecarlo(args, scenario)
+            return
+        if args.controller:
+            _run_any(args, scenario)
             return
         (_run_heli if args.rig == "heli3dof" else _run_trms)(args, scenario)
     except (ConfigError, ModelError) as err:

@@ -41,6 +41,29 @@ class TrmsRunSetup:
     plant_flat: Mapping[str, Any]
 
 
+@dataclass(frozen=True)
+class TrmsPlantSetup:
+    """The emulated plant of one run: what a plant node builds, whatever the controller."""
+
+    node: PlantNodeParams
+    rig: TrmsRigParams
+    scenario: Scenario
+    plant_flat: Mapping[str, Any]
+    encoder_zero: tuple[float, float]   # the start pose's angles [rad]: reading + zero = angle
+
+
+def setup_plant(plant_flat: Mapping[str, Any], scenario: Scenario, seed: int
+                ) -> TrmsPlantSetup:
+    """The plant file, the scenario's plant overrides and the seed, validated."""
+    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
+            "stop_after": scenario.duration}
+    rig_flat, node_flat = split_params(TrmsRigParams, flat)
+    rig = build(TrmsRigParams, rig_flat)
+    zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero
+    return TrmsPlantSetup(build(PlantNodeParams, node_flat), rig, scenario, flat,
+                          (float(zero[0]), float(zero[1])))
+
+
 def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scenario: Scenario,
               seed: int) -> TrmsRunSetup:
     """Combine the config files, the scenario and the seed into one run's parameters.
@@ -49,16 +72,11 @@ def setup_run(plant_flat: Mapping[str, Any], tsmc_flat: Mapping[str, Any], scena
     where its incremental encoders read zero (a lab does this calibration by
     switching the rig on in a known pose).
     """
-    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
-            "stop_after": scenario.duration}
-    rig_flat, node_flat = split_params(TrmsRigParams, flat)
-    node = build(PlantNodeParams, node_flat)
-    rig = build(TrmsRigParams, rig_flat)
-    zero = TrmsRig(rig, np.random.default_rng(0)).encoder_zero
+    plant = setup_plant(plant_flat, scenario, seed)
     tsmc = build(TsmcParams, {**without_sched(tsmc_flat), **scenario.controller,
-                              "pitch_offset": zero[0],
-                              "yaw_offset": zero[1]})
-    return TrmsRunSetup(node, rig, tsmc, scenario, flat)
+                              "pitch_offset": plant.encoder_zero[0],
+                              "yaw_offset": plant.encoder_zero[1]})
+    return TrmsRunSetup(plant.node, plant.rig, tsmc, scenario, plant.plant_flat)
 
 
 def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.float64]:

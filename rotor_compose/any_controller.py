@@ -1,0 +1,236 @@
+"""Any controller on the emulated rig, in one process, with no ROS: :func:`simulate`.
+
+    from rotor_compose.any_controller import simulate
+    result = simulate(MyController, "trms", "pitch_disturbance", seed=0)
+    result.summary["settling_time"], result.rows[:, result.column("voltage_main")]
+
+The plant is the nodes' plant core around the emulated rig, run in the lock-step order
+(sample k, the controller's answer to it, integration to sample k+1), as ``rotor_sim``
+runs our controllers: the same scenario and seed give the trajectory ``rig --mode
+lockstep`` gives over DDS. The controller is the ROS-free law interface of
+:mod:`rotor_base.protocols` (``command_for(sample)``); it sees only what the contract
+carries (encoder angles, tachometer speeds, the sample time) and hands back volts. The
+plant treats its answers as the plant node treats ``motor_voltage``: a command of the
+wrong length or with a non-finite entry is rejected and counted (the previous voltage
+stays), one beyond the limits is clamped and counted.
+
+The TRMS only, so far: the helicopter's figures need the scenario's reference signals,
+which only the model-following controller makes today (issue 22).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotor_base import contract
+from rotor_base.errors import ConfigError
+from rotor_base.metrics import chatter_summary, holding_windows, regulation_summary
+from rotor_base.paramspec import load_ros_params
+from rotor_base.protocols import Controller, Sample, as_sample
+from rotor_base.resources import default_config
+from rotor_compose import trms_loop
+from rotor_compose.engine import emulated_plant, run_lockstep
+from rotor_compose.scenarios import Scenario
+from rotor_plant.trms.rig import TrmsReading, TrmsRig
+
+#: Columns of :attr:`SimResult.rows` for the TRMS, one row per sample: what the contract
+#: carries (encoders, tachometers, the command) and how the plant took the command.
+TRMS_COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main",
+                "voltage_tail", "saturated", "clamped", "rejected")
+
+
+class ControllerOutputError(TypeError):
+    """A controller's answer is not a command (neither volts nor an output with ``voltage``)."""
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a controller may know of the rig before the run: the contract, not the model.
+
+    Attributes
+    ----------
+    rig : str
+        ``trms``.
+    contract : rotor_base.contract.RigContract
+        Joint and command names, in the order of the samples and of the command.
+    sample_period : float
+        Time between two samples [s].
+    voltage_limits : tuple of (float, float)
+        Per command entry, the lowest and highest voltage the rig applies [V].
+    encoder_offsets : tuple of float
+        Per encoder angle [rad]: reading + offset is the angle from the rig's zero (TRMS:
+        the hover pose, pitch and yaw 0). Incremental encoders read 0 where the rig was
+        switched on, which the scenario sets; ``tsmc_node`` takes these as
+        ``pitch_offset`` and ``yaw_offset``.
+    scenario : rotor_compose.scenarios.Scenario
+        The scenario (name, duration, event time).
+    seed : int
+        The run's seed (sensor noise).
+    """
+
+    rig: str
+    contract: contract.RigContract
+    sample_period: float
+    voltage_limits: tuple[tuple[float, float], ...]
+    encoder_offsets: tuple[float, ...]
+    scenario: Scenario
+    seed: int
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One run: its rows (:data:`TRMS_COLUMNS`), the figures and the plant's counters."""
+
+    columns: tuple[str, ...]
+    rows: NDArray[np.float64]
+    summary: dict[str, Any]
+
+    def column(self, name: str) -> int:
+        """The index of column ``name`` in :attr:`rows`."""
+        return self.columns.index(name)
+
+
+ControllerFactory = Callable[[ControllerContext], Controller]
+
+
+def load_controller(spec: str) -> ControllerFactory:
+    """The controller class (or factory) named ``module:attribute`` (``--controller``).
+
+    Raises
+    ------
+    ConfigError
+        Not of that form, the module does not import, or it has no such callable.
+    """
+    module, sep, name = spec.partition(":")
+    if not sep or not module or not name:
+        raise ConfigError(f"--controller '{spec}': expected module:Class (for example "
+                          "my_pkg.my_law:MyController)")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as err:
+        raise ConfigError(f"--controller '{spec}': module '{module}' does not import: "
+                          f"{err}") from err
+    factory = getattr(mod, name, None)
+    if not callable(factory):
+        raise ConfigError(f"--controller '{spec}': '{module}' has no class or function "
+                          f"'{name}'")
+    return factory  # type: ignore[no-any-return]
+
+
+def _volts(out: Any, sample: Sample) -> tuple[tuple[float, ...], bool | None]:
+    """The command of an answer and the controller's own saturation flag (None: not said)."""
+    volts = getattr(out, "voltage", out)
+    saturated = getattr(out, "saturated", None)
+    try:
+        return tuple(float(v) for v in volts), None if saturated is None else bool(saturated)
+    except (TypeError, ValueError) as err:
+        raise ControllerOutputError(
+            f"the answer to the sample at t = {sample.t:.3f} s is {out!r}: expected a "
+            "sequence of volts or an output with a 'voltage' sequence") from err
+
+
+def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
+             scenario: str | Scenario | None = None, seed: int = 0,
+             plant_params: str | Path | Mapping[str, Any] | None = None,
+             duration: float | None = None) -> SimResult:
+    """Run ``controller`` on the emulated rig through one scenario.
+
+    Parameters
+    ----------
+    controller : Controller or callable
+        An object with ``command_for(sample) -> output`` (:class:`rotor_base.protocols.
+        Controller`; the output a sequence of volts or an object with ``voltage`` and
+        optionally ``saturated``; ``None`` answers nothing, and the plant's watchdog turns
+        the motors off after ``command_timeout``), or a class or function that builds one
+        from a :class:`ControllerContext`.
+    rig : str
+        ``trms``.
+    scenario : str or Scenario, optional
+        A scenario of ``config/trms_scenarios.yaml`` by name, or one built by the caller
+        (default ``pitch_disturbance``). Its controller overrides are for ``tsmc_node``
+        and are not applied.
+    seed : int
+        Seed of the sensor noise.
+    plant_params : path or mapping, optional
+        The plant's parameter file (or its flat parameters), default ``config/trms.yaml``.
+    duration : float, optional
+        Overrides the scenario's duration [s].
+
+    Returns
+    -------
+    SimResult
+        Rows of :data:`TRMS_COLUMNS` (one per sample, shape (n, 10)) and the figures of
+        docs/figures.md (the regulation figures, ``chatter``) with the plant's counters
+        (``rejected_length``, ``rejected_nonfinite``, ``clamped_commands``,
+        ``watchdog_trips``, ``unanswered_samples``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown rig or scenario, or a plant file that does not load.
+    ControllerOutputError
+        An answer that is not a command at all.
+    """
+    if rig != "trms":
+        raise ConfigError(f"rig '{rig}': simulate() runs trms so far (the helicopter's "
+                          "reference signals come from mfc_node only; issue 22)")
+    from rotor_compose.sim import scenario_for
+
+    sc = scenario if isinstance(scenario, Scenario) else scenario_for(rig, scenario, duration)
+    if isinstance(scenario, Scenario) and duration is not None:
+        sc = Scenario(sc.name, sc.description, duration, sc.event_time, sc.plant,
+                      sc.controller)
+    flat = (dict(plant_params) if isinstance(plant_params, Mapping) else
+            load_ros_params(plant_params or default_config("trms.yaml"), "trms_node"))
+    plant = trms_loop.setup_plant(flat, sc, seed)
+    emulated, core = emulated_plant(plant, TrmsRig, TrmsReading)
+    context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
+                                tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
+    # A class (or function) builds the law from the context; an object is the law.
+    law = (controller(context) if isinstance(controller, type)
+           or not hasattr(controller, "command_for") else controller)
+    rows: list[tuple[float, ...]] = []
+    counts = {"clamped_commands": 0, "unanswered_samples": 0}
+
+    def answer(t: float, r: TrmsReading) -> Sequence[float] | None:
+        sample = as_sample(t, r)
+        out = law.command_for(sample)
+        if out is None:
+            counts["unanswered_samples"] += 1
+            rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage, 0.0, 0.0, 0.0))
+            return None
+        volts, saturated = _volts(out, sample)
+        verdict = core.command(list(volts))
+        clamped = verdict == "clamped"
+        counts["clamped_commands"] += clamped
+        rejected = verdict.startswith("rejected")
+        rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage,
+                     float(clamped if saturated is None else saturated), float(clamped),
+                     float(rejected)))
+        return None
+
+    run_lockstep(core, emulated.read, answer)
+    run = np.array(rows, dtype=float).reshape(-1, len(TRMS_COLUMNS))
+    c = core.counters
+    summary = {"scenario": sc.name, "seed": seed, **summarize(plant.encoder_zero, sc, run),
+               "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
+               "watchdog_trips": c.watchdog_trips, **counts}
+    return SimResult(TRMS_COLUMNS, run, summary)
+
+
+def summarize(offsets: Sequence[float], scenario: Scenario, run: NDArray[np.float64]
+              ) -> dict[str, Any]:
+    """The regulation figures and the chatter of TRMS rows (:data:`TRMS_COLUMNS`): angles
+    from the hover pose (reading + offset), the applied voltages."""
+    errors = run[:, 1:3] + np.asarray(offsets, dtype=float)
+    s = regulation_summary(run[:, 0], errors, run[:, 5:7], run[:, 7], scenario.event_time)
+    windows = holding_windows(run[:, 0], [(scenario.event_time, s["settling_time"])])
+    return {**s, "chatter": chatter_summary(run[:, 0], run[:, 5:7], ("main", "tail"),
+                                            windows)}
