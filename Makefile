@@ -38,15 +38,18 @@ demo: $(STAMP)
 		--bag runs/demo --overwrite
 	$(PY) -m rotor_compose.review_fit runs/demo --plot runs/demo.png
 
-# The tiers (test/conftest.py): markers set from what a test starts, held by a guard. Two
-# workers (pytest-xdist) on the 2-core machine; whole files per worker in the full suite, so
-# a file's module fixtures (the colcon build) are made once. PYTEST_ARGS adds options.
+# The tiers (test/conftest.py): markers set from what a test starts, held by a guard.
+# pytest-xdist workers on the 2-core machine: two for the fast tier (CPU-bound: a third
+# gained nothing, 1:22 against 1:25), three for the full suite, whose DDS tests wait on
+# discovery and real time (idle, fresh clones, 2026-12-20: 11:02 with three, 1.82 cores
+# busy; 13:10 to 15:52 with two, 1.3-1.6 cores). Whole files per worker in the full suite,
+# so a file's module fixtures (the colcon build) are made once. PYTEST_ARGS adds options.
 FAST_TIER := -m "not (dds or process) or smoke"
 test: $(STAMP)
 	$(PY) -m pytest $(FAST_TIER) -n 2 $(PYTEST_ARGS)
 
 test-all: $(STAMP)
-	$(PY) -m pytest -n 2 --dist loadfile $(PYTEST_ARGS)
+	$(PY) -m pytest -n 3 --dist loadfile $(PYTEST_ARGS)
 
 paper: $(STAMP)
 	$(PY) -m rotor_compose.paper --out runs/paper
