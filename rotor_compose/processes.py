@@ -30,8 +30,8 @@ def stop(proc: subprocess.Popen[Any], timeout: float, sig: int = signal.SIGINT) 
 def stop_all(procs: dict[str, subprocess.Popen[Any]], timeout: float,
              sig: int = signal.SIGINT) -> dict[str, int]:
     """:func:`stop` for several processes at once: each is sent ``sig`` before any is
-    waited for (their clean exits overlap), each then waits up to ``timeout`` [s] from the
-    signal. The exit codes by name."""
+    waited for, so their clean exits overlap; then each in turn is waited for up to
+    ``timeout`` [s] (and killed after it). The exit codes by name."""
     for proc in procs.values():
         if proc.poll() is None:
             proc.send_signal(sig)
