@@ -129,6 +129,8 @@ def _volts(out: Any, sample: Sample) -> tuple[tuple[float, ...], bool | None]:
     volts = getattr(out, "voltage", out)
     saturated = getattr(out, "saturated", None)
     try:
+        if isinstance(volts, (str, bytes)):     # a sequence, but of characters: "12" is no
+            raise TypeError("text")             # command of 1 V and 2 V
         return tuple(float(v) for v in volts), None if saturated is None else bool(saturated)
     except (TypeError, ValueError) as err:
         raise ControllerOutputError(

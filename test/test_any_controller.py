@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 from typing import ClassVar
 
@@ -133,13 +134,14 @@ def test_a_controller_that_goes_silent_is_counted_and_the_watchdog_stops_the_mot
     assert np.all(res.rows[t > 0.21, 5:7] == 0.0)
 
 
-def test_an_answer_that_is_no_command_is_refused_naming_the_sample() -> None:
+@pytest.mark.parametrize("answer", ["up please", "12", 1.5, [[1.0, 2.0]], {"main": 1.0}])
+def test_an_answer_that_is_no_command_is_refused_naming_the_sample(answer) -> None:
     class Words:
-        def command_for(self, sample: Sample) -> str:
-            return "up please"
+        def command_for(self, sample: Sample) -> object:
+            return answer
 
-    with pytest.raises(ControllerOutputError, match=r"t = 0\.000 s is 'up please': expected "
-                       "a sequence of volts"):
+    with pytest.raises(ControllerOutputError, match=rf"t = 0\.000 s is {re.escape(repr(answer))}"
+                       ": expected a sequence of volts"):
         simulate(Words(), "trms", "pitch_disturbance", duration=0.1)
 
 
