@@ -541,7 +541,12 @@ def test_the_tsmc_loop_closes_and_settles_through_the_driver(procs, ros_env) -> 
     # The run covers the scenario's 12 s. How many samples a driver starved of CPU takes
     # in them is the machine's, not the driver's (an idle suite saw 2192 of 6000): the
     # stamps on the grid and the missed ones counted are held in the firmware tests.
-    assert rows[-1][0] - rows[0][0] > 11.0, (rows[0][0], rows[-1][0])
+    # Rows count from the first one seen; the plant's own account says where the run's
+    # samples began and ended, so a short span names its missing end (idle 8, session 12:
+    # 10.84 s, which end unknown).
+    stream = info["plant_stream"]
+    assert rows[-1][0] - rows[0][0] > 11.0, (len(rows), rows[0][0], rows[-1][0], stream,
+                                             info["commands_seen"])
     # It settles within the run. How fast is the machine's too: 3-5 s idle, 7.9 s beside
     # two CPU hogs without SCHED_FIFO (the controller, starved, misses samples); the
     # figure is benchmarks/udp_driver.py's to report.
