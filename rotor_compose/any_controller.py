@@ -31,7 +31,6 @@ from numpy.typing import NDArray
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
-from rotor_base.metrics import chatter_summary, holding_windows, regulation_summary
 from rotor_base.paramspec import load_ros_params
 from rotor_base.protocols import Controller, Sample, as_sample
 from rotor_base.resources import default_config
@@ -221,18 +220,9 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     run_lockstep(core, emulated.read, answer)
     run = np.array(rows, dtype=float).reshape(-1, len(TRMS_COLUMNS))
     c = core.counters
-    summary = {"scenario": sc.name, "seed": seed, **summarize(plant.encoder_zero, sc, run),
+    summary = {"scenario": sc.name, "seed": seed, **trms_loop.regulation_figures(
+                   plant.encoder_zero, sc.event_time, run[:, 0], run[:, 1:3], run[:, 5:7],
+                   run[:, 7]),
                "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
                "watchdog_trips": c.watchdog_trips, **counts}
     return SimResult(TRMS_COLUMNS, run, summary)
-
-
-def summarize(offsets: Sequence[float], scenario: Scenario, run: NDArray[np.float64]
-              ) -> dict[str, Any]:
-    """The regulation figures and the chatter of TRMS rows (:data:`TRMS_COLUMNS`): angles
-    from the hover pose (reading + offset), the applied voltages."""
-    errors = run[:, 1:3] + np.asarray(offsets, dtype=float)
-    s = regulation_summary(run[:, 0], errors, run[:, 5:7], run[:, 7], scenario.event_time)
-    windows = holding_windows(run[:, 0], [(scenario.event_time, s["settling_time"])])
-    return {**s, "chatter": chatter_summary(run[:, 0], run[:, 5:7], ("main", "tail"),
-                                            windows)}

@@ -8,7 +8,7 @@ integrate to sample k+1. Same scenario and seed, same trajectory.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -108,10 +108,23 @@ def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.flo
 def summarize(setup: TrmsRunSetup, run: NDArray[np.float64]) -> dict[str, Any]:
     """Regulation figures of a run (angles relative to hover from the encoder readings),
     and the command chatter over its holding phases (docs/chatter.md)."""
-    errors = np.column_stack([run[:, 1] + setup.tsmc.pitch_offset,
-                              run[:, 2] + setup.tsmc.yaw_offset])
-    s = regulation_summary(run[:, 0], errors, run[:, 5:7], run[:, 9],
-                           setup.scenario.event_time)
-    windows = holding_windows(run[:, 0], [(setup.scenario.event_time, s["settling_time"])])
-    return {**s, "chatter": chatter_summary(run[:, 0], run[:, 5:7], ("main", "tail"), windows)}
+    return regulation_figures((setup.tsmc.pitch_offset, setup.tsmc.yaw_offset),
+                              setup.scenario.event_time, run[:, 0], run[:, 1:3], run[:, 5:7],
+                              run[:, 9])
+
+
+def regulation_figures(offsets: Sequence[float], event_time: float, t: NDArray[np.float64],
+                       angles: NDArray[np.float64], volts: NDArray[np.float64],
+                       saturated: NDArray[np.float64]) -> dict[str, Any]:
+    """The TRMS figures of any controller's run, from the contract's signals alone.
+
+    ``t`` [s] shape (n,), encoder ``angles`` [rad] shape (n, 2) (reading + ``offsets`` is
+    the angle from hover), ``volts`` [V] shape (n, 2), ``saturated`` shape (n,): the
+    regulation figures after ``event_time`` and the command chatter over the holding phases
+    (docs/chatter.md).
+    """
+    errors = angles + np.asarray(offsets, dtype=float)
+    s = regulation_summary(t, errors, volts, saturated, event_time)
+    windows = holding_windows(t, [(event_time, s["settling_time"])])
+    return {**s, "chatter": chatter_summary(t, volts, ("main", "tail"), windows)}
 
