@@ -195,8 +195,17 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
                                 tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
     # A class (or function) builds the law from the context; an object is the law.
-    law = (controller(context) if isinstance(controller, type)
-           or not hasattr(controller, "command_for") else controller)
+    if isinstance(controller, type) or not hasattr(controller, "command_for"):
+        try:
+            law = controller(context)
+        except TypeError as err:
+            raise ConfigError(f"controller {controller!r} cannot be built from a "
+                              f"ControllerContext: {err}") from err
+    else:
+        law = controller
+    if not callable(getattr(law, "command_for", None)):
+        raise ConfigError(f"controller {controller!r} built {law!r}, which has no "
+                          "command_for(sample) method")
     rows: list[tuple[float, ...]] = []
     counts = {"clamped_commands": 0, "unanswered_samples": 0}
 

@@ -203,3 +203,20 @@ def test_the_example_of_docs_controllers_runs_as_printed(capsys) -> None:
     assert result.summary["settling_time"] is None
     assert_allclose(result.rows[:, 5:7], np.tile([1.359, 0.620], (6000, 1)))
     assert capsys.readouterr().out.startswith("None {")
+
+
+@pytest.mark.parametrize(("spec", "why"), [
+    ("os:getcwd", "cannot be built from a ControllerContext"),
+    ("os:getpid", "cannot be built from a ControllerContext"),
+    ("builtins:object", "cannot be built from a ControllerContext"),
+    ("test_any_controller:_no_law", "which has no command_for"),
+])
+def test_a_class_that_builds_no_controller_is_refused_in_one_line(spec, why) -> None:
+    res = run_module("rotor_compose.sim", "trms", "--controller", spec, "--duration", "0.1")
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert why in res.stderr
+
+
+def _no_law(ctx: ControllerContext) -> str:
+    return "a law"
