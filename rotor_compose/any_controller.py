@@ -175,7 +175,8 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     Raises
     ------
     ConfigError
-        An unknown rig or scenario, or a plant file that does not load.
+        An unknown rig or scenario, a plant file that does not load, or a ``controller``
+        that cannot be built from the context or has no ``command_for``.
     ControllerOutputError
         An answer that is not a command at all.
     """
