@@ -13,17 +13,22 @@ smoke"``; ``make test-all`` runs every test. Markers (registered in pyproject.to
 - ``smoke``: a ``dds`` or ``process`` test the fast tier runs all the same (one closed loop
   per rig over DDS, the contract check on one emulator, the layer rule).
 - ``realtime``: the test's point is wall-clock timing (a real-time back end).
+- ``fifo``: the test's point is ``SCHED_FIFO`` itself; only its processes keep the right
+  to it (:func:`_fifo_guard`).
 - ``slow``: more than about 20 s on this 2-core machine when idle.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import fcntl
 import importlib
 import io
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -136,6 +141,50 @@ def _scheduling_guard(request: pytest.FixtureRequest) -> Iterator[None]:
         f"{request.node.nodeid} left the test process under scheduling policy "
         f"{after} (was {before}): give the nodes it builds in this "
         "process realtime_priority:=0")
+
+
+# prctl(2) and capability(7): PR_CAPBSET_DROP takes a capability out of the bounding set,
+# so that no program the process executes holds it, root included.
+_PR_CAPBSET_DROP = 24
+_CAP_SYS_NICE = 23
+_prctl = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True).prctl
+
+
+def _without_the_right_to_fifo() -> None:
+    """Run in a child between fork and exec: it and all it starts lose the right to
+    SCHED_FIFO, as on CI (an rtprio limit of 0 for a user; for root, whose CAP_SYS_NICE
+    ignores that limit, the capability leaves the bounding set). Only C calls on
+    objects made before the fork: nothing here takes a lock another thread could hold."""
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+    _prctl(_PR_CAPBSET_DROP, _CAP_SYS_NICE, 0, 0, 0)   # EPERM without CAP_SETPCAP: fine
+
+
+@pytest.fixture(autouse=True)
+def _fifo_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every process a test starts runs without the right to SCHED_FIFO unless the test is
+    marked ``fifo``. With three workers on two cores, the real-time nodes of two tests
+    (each plant and controller at priority 50) starved the normal-priority processes of a
+    third: idle runs 8 and 9 of session 12 lost the end of the UDP driver's closed loop
+    (10.9 s of 12 s, the controller answering 27 % of the samples) while the same test
+    beside two CPU hogs without the right (CI's case) kept the full span. So the suite
+    runs as CI does, and the tests of the scheduling itself keep the right."""
+    node = request.node
+    if node.get_closest_marker("fifo"):
+        return
+    original = subprocess.Popen.__init__
+
+    def without_fifo(self: subprocess.Popen[Any], *args: Any, **kwargs: Any) -> None:
+        given = kwargs.get("preexec_fn")
+        if given is None:
+            kwargs["preexec_fn"] = _without_the_right_to_fifo
+        else:
+            def both() -> None:
+                _without_the_right_to_fifo()
+                given()
+            kwargs["preexec_fn"] = both
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", without_fifo)
 
 
 def claim_domain() -> tuple[int, int]:

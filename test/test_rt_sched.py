@@ -48,6 +48,7 @@ def test_priority_zero_changes_nothing_and_bad_priority_is_refused() -> None:
         apply_realtime_priority(99)
 
 
+@pytest.mark.fifo
 @pytest.mark.process
 def test_every_thread_follows_what_is_reported() -> None:
     """A thread started before the call (as DDS starts its own) is moved too."""
@@ -87,6 +88,21 @@ def test_without_the_right_one_warning_and_normal_scheduling() -> None:
     assert "ulimit -r 50" in stderr
 
 
+@pytest.mark.process
+def test_the_suite_starts_its_processes_without_the_right_to_fifo() -> None:
+    """A test not marked fifo starts processes as CI does (conftest._fifo_guard), whatever
+    the rights of the user running the suite: the real-time nodes of concurrent tests
+    must not starve each other's normal-priority processes."""
+    status, policy, _ = _run("""
+        import os
+        from rotor_base.rt_sched import apply_realtime_priority
+        print(apply_realtime_priority(50) + "|" + str(os.sched_getscheduler(0)))
+    """)
+    assert status == "normal (SCHED_FIFO 50 not permitted)"
+    assert int(policy) == os.SCHED_OTHER
+
+
+@pytest.mark.fifo
 @pytest.mark.parametrize("mode", ["realtime", "lockstep"])
 def test_plant_diagnostics_report_the_scheduling_its_threads_have(procs, ros_node,
                                                                   mode: str) -> None:
