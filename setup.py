@@ -17,6 +17,7 @@ VERSION = re.search(r"<version>([^<]+)</version>",
 NODES = {
     "trms_node": "rotor_plant.trms.node:main",
     "tsmc_node": "rotor_control.tsmc.node:main",
+    "law_node": "rotor_control.law_node:main",
     "heli3dof_node": "rotor_plant.heli3dof.node:main",
     "mfc_node": "rotor_control.mfc.node:main",
     "rls_node": "rotor_ident.rls_node:main",

@@ -43,16 +43,25 @@ class RigContract:
         ``JointState.name`` of ``tachometers``; ``velocity`` in rad/s (empty: none).
     command_names : tuple of str
         Meaning of ``motor_voltage`` ``data`` entries, volts, in this order.
+    sample_period : float
+        The nominal time between two samples [s] (the plant's ``sensor_rate`` may differ:
+        a run tells its controller the plant's own).
+    voltage_limits : tuple of (float, float)
+        Per command entry, the range the contract states [V] (the plant clamps beyond).
     """
 
     namespace: str
     encoder_joints: tuple[str, ...]
     tacho_joints: tuple[str, ...]
     command_names: tuple[str, ...]
+    sample_period: float
+    voltage_limits: tuple[tuple[float, float], ...]
 
 
-TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"))
-HELI3DOF = RigContract("/heli3dof", ("elevation", "pitch", "travel"), (), ("front", "back"))
+TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"),
+                   0.002, ((-2.5, 2.5), (-2.5, 2.5)))
+HELI3DOF = RigContract("/heli3dof", ("elevation", "pitch", "travel"), (), ("front", "back"),
+                       0.002, ((0.0, 5.0), (0.0, 5.0)))
 
 # Topic of the TRMS controller (beyond the plant contract): sensor_msgs/JointState used as
 # stamped named values in ``position``, stamped with the sample it answers.

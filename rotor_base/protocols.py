@@ -10,9 +10,13 @@ or law adds files (its model, its law, their configs), not copies of the loops.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import importlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import Any, ClassVar, Protocol
+
+from rotor_base.contract import RigContract
+from rotor_base.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,120 @@ class Reading(Protocol):
     def t(self) -> float:
         """Rig time of the reading [s]."""
         ...
+
+
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a controller may know of the rig before the run: the contract, not the model.
+    A law class takes it in its constructor, offline (``rotor_compose.any_controller.
+    simulate``) and on the rig (``law_node``).
+
+    Attributes
+    ----------
+    rig : str
+        ``trms``.
+    contract : rotor_base.contract.RigContract
+        Joint and command names, in the order of the samples and of the command.
+    sample_period : float
+        Time between two samples [s].
+    voltage_limits : tuple of (float, float)
+        Per command entry, the lowest and highest voltage the rig applies [V].
+    encoder_offsets : tuple of float
+        Per encoder angle [rad]: reading + offset is the angle from the rig's zero (TRMS:
+        the hover pose, pitch and yaw 0). Incremental encoders read 0 where the rig was
+        switched on, which the scenario sets; a node takes these as parameters
+        ``<joint>_offset`` (``pitch_offset``, ``yaw_offset``).
+    scenario : object, optional
+        Offline, the scenario run (a ``rotor_compose.scenarios.Scenario``: name,
+        duration, event time); on a node, None.
+    seed : int
+        The run's seed (sensor noise; 0 on a node).
+    """
+
+    rig: str
+    contract: RigContract
+    sample_period: float
+    voltage_limits: tuple[tuple[float, float], ...]
+    encoder_offsets: tuple[float, ...]
+    scenario: Any = None
+    seed: int = 0
+
+
+ControllerFactory = Callable[[ControllerContext], Controller]
+
+
+class ControllerOutputError(TypeError):
+    """A controller's answer is not a command (neither volts nor an output with ``voltage``)."""
+
+
+def command_of(out: Any, t: float) -> tuple[tuple[float, ...], bool | None]:
+    """The command of a law's answer to the sample at ``t`` [s], and the law's own
+    saturation flag (None: it does not say).
+
+    Raises
+    ------
+    ControllerOutputError
+        ``out`` is neither a sequence of numbers nor has a ``voltage`` sequence (text
+        included: ``"12"`` is no command of 1 V and 2 V).
+    """
+    volts = getattr(out, "voltage", out)
+    saturated = getattr(out, "saturated", None)
+    try:
+        if isinstance(volts, (str, bytes)):
+            raise TypeError("text")
+        return tuple(float(v) for v in volts), None if saturated is None else bool(saturated)
+    except (TypeError, ValueError) as err:
+        raise ControllerOutputError(
+            f"the answer to the sample at t = {t:.3f} s is {out!r}: expected a "
+            "sequence of volts or an output with a 'voltage' sequence") from err
+
+
+def load_controller(spec: str, option: str = "--controller") -> ControllerFactory:
+    """The controller class (or factory) named ``module:attribute`` (``option``'s value).
+
+    Raises
+    ------
+    ConfigError
+        Not of that form, the module does not import, or it has no such callable.
+    """
+    module, sep, name = spec.partition(":")
+    if not sep or not module or not name:
+        raise ConfigError(f"{option} '{spec}': expected module:Class (for example "
+                          "my_pkg.my_law:MyController)")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as err:
+        raise ConfigError(f"{option} '{spec}': module '{module}' does not import: "
+                          f"{err}") from err
+    factory = getattr(mod, name, None)
+    if not callable(factory):
+        raise ConfigError(f"{option} '{spec}': '{module}' has no class or function "
+                          f"'{name}'")
+    return factory  # type: ignore[no-any-return]
+
+
+def build_controller(controller: ControllerFactory | Controller,
+                     context: ControllerContext) -> Controller:
+    """The law of ``controller``: an object with ``command_for`` is the law; a class (or
+    function) builds it from ``context``.
+
+    Raises
+    ------
+    ConfigError
+        It cannot be built from a context, or what it builds has no ``command_for``.
+    """
+    if isinstance(controller, type) or not hasattr(controller, "command_for"):
+        try:
+            law = controller(context)  # type: ignore[operator]
+        except TypeError as err:
+            raise ConfigError(f"controller {controller!r} cannot be built from a "
+                              f"ControllerContext: {err}") from err
+    else:
+        law = controller
+    if not callable(getattr(law, "command_for", None)):
+        raise ConfigError(f"controller {controller!r} built {law!r}, which has no "
+                          "command_for(sample) method")
+    return law  # type: ignore[no-any-return]
 
 
 def as_sample(t: float, reading: Reading) -> Sample:

@@ -20,8 +20,7 @@ which only the model-following controller makes today (issue 22).
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,16 @@ from numpy.typing import NDArray
 from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import load_ros_params
-from rotor_base.protocols import Controller, Sample, as_sample
+from rotor_base.protocols import (
+    Controller,
+    ControllerContext,
+    ControllerFactory,
+    ControllerOutputError,
+    as_sample,
+    build_controller,
+    command_of,
+    load_controller,
+)
 from rotor_base.resources import default_config
 from rotor_compose import trms_loop
 from rotor_compose.engine import emulated_plant, run_lockstep
@@ -45,42 +53,8 @@ TRMS_COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main",
                 "voltage_tail", "saturated", "clamped", "rejected")
 
 
-class ControllerOutputError(TypeError):
-    """A controller's answer is not a command (neither volts nor an output with ``voltage``)."""
-
-
-@dataclass(frozen=True)
-class ControllerContext:
-    """What a controller may know of the rig before the run: the contract, not the model.
-
-    Attributes
-    ----------
-    rig : str
-        ``trms``.
-    contract : rotor_base.contract.RigContract
-        Joint and command names, in the order of the samples and of the command.
-    sample_period : float
-        Time between two samples [s].
-    voltage_limits : tuple of (float, float)
-        Per command entry, the lowest and highest voltage the rig applies [V].
-    encoder_offsets : tuple of float
-        Per encoder angle [rad]: reading + offset is the angle from the rig's zero (TRMS:
-        the hover pose, pitch and yaw 0). Incremental encoders read 0 where the rig was
-        switched on, which the scenario sets; ``tsmc_node`` takes these as
-        ``pitch_offset`` and ``yaw_offset``.
-    scenario : rotor_compose.scenarios.Scenario
-        The scenario (name, duration, event time).
-    seed : int
-        The run's seed (sensor noise).
-    """
-
-    rig: str
-    contract: contract.RigContract
-    sample_period: float
-    voltage_limits: tuple[tuple[float, float], ...]
-    encoder_offsets: tuple[float, ...]
-    scenario: Scenario
-    seed: int
+__all__ = ["TRMS_COLUMNS", "ControllerContext", "ControllerOutputError", "SimResult",
+           "load_controller", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -94,47 +68,6 @@ class SimResult:
     def column(self, name: str) -> int:
         """The index of column ``name`` in :attr:`rows`."""
         return self.columns.index(name)
-
-
-ControllerFactory = Callable[[ControllerContext], Controller]
-
-
-def load_controller(spec: str) -> ControllerFactory:
-    """The controller class (or factory) named ``module:attribute`` (``--controller``).
-
-    Raises
-    ------
-    ConfigError
-        Not of that form, the module does not import, or it has no such callable.
-    """
-    module, sep, name = spec.partition(":")
-    if not sep or not module or not name:
-        raise ConfigError(f"--controller '{spec}': expected module:Class (for example "
-                          "my_pkg.my_law:MyController)")
-    try:
-        mod = importlib.import_module(module)
-    except ImportError as err:
-        raise ConfigError(f"--controller '{spec}': module '{module}' does not import: "
-                          f"{err}") from err
-    factory = getattr(mod, name, None)
-    if not callable(factory):
-        raise ConfigError(f"--controller '{spec}': '{module}' has no class or function "
-                          f"'{name}'")
-    return factory  # type: ignore[no-any-return]
-
-
-def _volts(out: Any, sample: Sample) -> tuple[tuple[float, ...], bool | None]:
-    """The command of an answer and the controller's own saturation flag (None: not said)."""
-    volts = getattr(out, "voltage", out)
-    saturated = getattr(out, "saturated", None)
-    try:
-        if isinstance(volts, (str, bytes)):     # a sequence, but of characters: "12" is no
-            raise TypeError("text")             # command of 1 V and 2 V
-        return tuple(float(v) for v in volts), None if saturated is None else bool(saturated)
-    except (TypeError, ValueError) as err:
-        raise ControllerOutputError(
-            f"the answer to the sample at t = {sample.t:.3f} s is {out!r}: expected a "
-            "sequence of volts or an output with a 'voltage' sequence") from err
 
 
 def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
@@ -195,18 +128,7 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     emulated, core = emulated_plant(plant, TrmsRig, TrmsReading)
     context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
                                 tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
-    # A class (or function) builds the law from the context; an object is the law.
-    if isinstance(controller, type) or not hasattr(controller, "command_for"):
-        try:
-            law = controller(context)
-        except TypeError as err:
-            raise ConfigError(f"controller {controller!r} cannot be built from a "
-                              f"ControllerContext: {err}") from err
-    else:
-        law = controller
-    if not callable(getattr(law, "command_for", None)):
-        raise ConfigError(f"controller {controller!r} built {law!r}, which has no "
-                          "command_for(sample) method")
+    law = build_controller(controller, context)
     rows: list[tuple[float, ...]] = []
     counts = {"clamped_commands": 0, "unanswered_samples": 0}
 
@@ -217,7 +139,7 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
             counts["unanswered_samples"] += 1
             rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage, 0.0, 0.0, 0.0))
             return None
-        volts, saturated = _volts(out, sample)
+        volts, saturated = command_of(out, sample.t)
         verdict = core.command(list(volts))
         clamped = verdict == "clamped"
         counts["clamped_commands"] += clamped

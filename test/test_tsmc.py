@@ -195,7 +195,7 @@ def test_generated_tsmc_configs_have_not_drifted(paper: bool, name: str) -> None
 def test_node_treats_missing_joints_as_a_bad_sample() -> None:
     from sensor_msgs.msg import JointState
 
-    from rotor_control.tsmc.node import _pick
+    from rotor_ros.controller_shell import pick as _pick
 
     msg = JointState(name=["yaw", "pitch"], position=[0.2, 0.1])
     assert _pick(msg, ("pitch", "yaw"), "position") == [0.1, 0.2]   # by name, not by index
