@@ -33,6 +33,10 @@ class Monitor(Node):
         qos = contract_qos(depth=1000)
         self.samples: dict[str, dict[int, list[float]]] = {t: {} for t in topics}
         self.commands = 0
+        # Each command by the stamp of the newest encoder sample seen when it came: the
+        # sample it answers (motor_voltage carries no stamp). For a controller that has
+        # no state topic of its own, the rows' voltages (rig --controller).
+        self.answers: dict[int, list[float]] = {}
         for topic, field in topics.items():
             self.create_subscription(
                 JointState, topic,
@@ -69,8 +73,10 @@ class Monitor(Node):
         return True
 
     def _on_cmd(self, msg: Float64MultiArray) -> None:
-        del msg
         self.commands += 1
+        encoders = self.samples.get(contract.TOPIC_ENCODERS)
+        if encoders:
+            self.answers[next(reversed(encoders))] = [float(v) for v in msg.data]
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

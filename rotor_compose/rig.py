@@ -104,9 +104,15 @@ TRANSPORT_KEYS = ("RMW_IMPLEMENTATION", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                   "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
-def node_command(module: str, params_file: Path | None, overrides: dict[str, Any]) -> list[str]:
-    """Command line that runs a node module with a parameter file and overrides."""
-    cmd = [sys.executable, "-m", module, "--ros-args"]
+def node_command(module: str, params_file: Path | None, overrides: dict[str, Any],
+                 command: Sequence[str] = (), namespace: str = "") -> list[str]:
+    """Command line that runs a node module with a parameter file and overrides; or, given
+    ``command`` (a user's controller), that command line with the overrides and its node
+    put in ``namespace`` (``__ns``) as ROS arguments."""
+    if command:
+        cmd = [*command, "--ros-args", *(["-r", f"__ns:={namespace}"] if namespace else [])]
+    else:
+        cmd = [sys.executable, "-m", module, "--ros-args"]
     if params_file is not None:
         cmd += ["--params-file", str(params_file)]
     for name, value in overrides.items():
@@ -122,11 +128,15 @@ class NodeProc:
     params_file: Path | None
     overrides: dict[str, Any] = field(default_factory=dict)
     fqn: str = ""                   # fully qualified node name, to await its subscriptions
+    command: tuple[str, ...] = ()   # a user's command line instead of the module
 
     @property
     def name(self) -> str:
-        """The node's executable name (``tsmc_node`` for ``rotor_control.tsmc.node``): the
-        key of its exit code. Each process of a graph has its own."""
+        """The node's executable name (``tsmc_node`` for ``rotor_control.tsmc.node``;
+        ``controller`` for a user's command): the key of its exit code. Each process of a
+        graph has its own."""
+        if self.command:
+            return "controller"
         parent, _, last = self.module.rpartition(".")
         return f"{parent.rpartition('.')[2]}_node" if last == "node" else last
 
@@ -169,6 +179,21 @@ POLL_S = 0.02       # how often the run loop polls the processes [s]
 DRAIN_QUIET_S = 0.3  # after the plant's exit: no new sample for this long = all arrived
 DRAIN_MAX_S = 10.0   # ... and the monitor drains for at most this long [s]
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
+GIVE_UP_WAITS = 3    # lock-step: samples that waited out lockstep_timeout before rig gives up
+
+
+def _not_answering(monitor: Monitor) -> str:
+    """Why a lock-step run cannot go on ("" while it can): each unanswered sample costs the
+    plant its ``lockstep_timeout`` (at least 10 s), so a controller that never answers,
+    or has stopped, would hold the run for hours instead of naming itself."""
+    waits = monitor.counter("lockstep_timeouts")
+    if waits and not monitor.commands:
+        return ("no controller answered: the plant waited out its lockstep_timeout on the "
+                "first sample and no motor_voltage command came")
+    if waits >= GIVE_UP_WAITS:
+        return (f"the controller stopped answering: {waits} samples waited out the plant's "
+                f"lockstep_timeout ({monitor.commands} commands came)")
+    return ""
 
 
 def _plant_status(monitor: Monitor) -> dict[str, str]:
@@ -209,49 +234,54 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     out = subprocess.DEVNULL if log is None else log
 
     def start(n: NodeProc) -> subprocess.Popen[bytes]:
-        return subprocess.Popen(node_command(n.module, n.params_file, n.overrides), env=env,
-                                stdout=out, stderr=subprocess.STDOUT)
+        try:
+            return subprocess.Popen(node_command(n.module, n.params_file, n.overrides,
+                                                 n.command, graph.namespace),
+                                    env=env, stdout=out, stderr=subprocess.STDOUT)
+        except OSError as err:       # a user's command that is not there
+            raise ConfigError(f"cannot start {' '.join(n.command) or n.module}: "
+                              f"{err.strerror}") from err
 
     t_start = time.monotonic()
     procs: dict[str, subprocess.Popen[bytes]] = {}
-    if graph.recorder is not None:
-        waiters.append(graph.recorder.fqn)
-        procs["recorder"] = start(graph.recorder)
-    procs.update({n.name: start(n) for n in graph.others})
-    # The plant waits for the subscribers of its samples, but the monitor and the
-    # recorder also read topics the other nodes publish: start the plant only once
-    # they are matched with all of them, or the first seconds are lost. (Started beside
-    # the others, gated by a subscription rig made once the monitor was matched, the
-    # plant sent sample 0 before the controller's state writer had matched the monitor:
-    # 2-4 of 500 rows lost in 1 of 5 runs. The plant's start-up is that margin here.)
-    recorder = graph.recorder.fqn if graph.recorder is not None else None
-    matched = time.monotonic() + 30.0
-    while not monitor.all_matched(recorder) and time.monotonic() < matched:
-        session.spin_once(0.05)
-        if any(p.poll() is not None for p in procs.values()):
-            break
-    graph.plant.overrides["await_subscribers"] = ",".join(waiters)
-    if recorder is not None and mode == "lockstep":
-        # /clock appears with the plant: without this its first samples miss the bag.
-        graph.plant.overrides["await_clock"] = recorder
-        # The plant waits for its readers' acknowledgements before it outruns its
-        # writers' history, so that the bag holds every sample (lockstep_acked;
-        # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
-        # 6-8 lacked 4573 and 987 samples (docs/recording.md).
-        graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
-    plant = procs[graph.plant.name] = start(graph.plant)
-    # Real time: the run lasts its duration; lock-step at least 2x faster. The
-    # margin covers discovery and start-up.
-    deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
-    # Lock-step runs as fast as the machine allows, which on a loaded machine can be
-    # slower than real time: past the deadline, a run that still makes progress (new
-    # samples) goes on; one that has stalled for STALL_S is given up.
-    seen, progress_at, timed_out = 0, time.monotonic(), False
-    samples = monitor.samples[contract.TOPIC_ENCODERS]
-    # The processes are polled every POLL_S, not after each message: at four messages a
-    # lock-step sample, polling after each cost the monitor a third of its CPU.
-    polled = 0.0
     try:
+        if graph.recorder is not None:
+            waiters.append(graph.recorder.fqn)
+            procs["recorder"] = start(graph.recorder)
+        procs.update({n.name: start(n) for n in graph.others})
+        # The plant waits for the subscribers of its samples, but the monitor and the
+        # recorder also read topics the other nodes publish: start the plant only once
+        # they are matched with all of them, or the first seconds are lost. (Started beside
+        # the others, gated by a subscription rig made once the monitor was matched, the
+        # plant sent sample 0 before the controller's state writer had matched the monitor:
+        # 2-4 of 500 rows lost in 1 of 5 runs. The plant's start-up is that margin here.)
+        recorder = graph.recorder.fqn if graph.recorder is not None else None
+        matched = time.monotonic() + 30.0
+        while not monitor.all_matched(recorder) and time.monotonic() < matched:
+            session.spin_once(0.05)
+            if any(p.poll() is not None for p in procs.values()):
+                break
+        graph.plant.overrides["await_subscribers"] = ",".join(waiters)
+        if recorder is not None and mode == "lockstep":
+            # /clock appears with the plant: without this its first samples miss the bag.
+            graph.plant.overrides["await_clock"] = recorder
+            # The plant waits for its readers' acknowledgements before it outruns its
+            # writers' history, so that the bag holds every sample (lockstep_acked;
+            # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
+            # 6-8 lacked 4573 and 987 samples (docs/recording.md).
+            graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
+        plant = procs[graph.plant.name] = start(graph.plant)
+        # Real time: the run lasts its duration; lock-step at least 2x faster. The
+        # margin covers discovery and start-up.
+        deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
+        # Lock-step runs as fast as the machine allows, which on a loaded machine can be
+        # slower than real time: past the deadline, a run that still makes progress (new
+        # samples) goes on; one that has stalled for STALL_S is given up.
+        seen, progress_at, timed_out, gave_up = 0, time.monotonic(), False, ""
+        samples = monitor.samples[contract.TOPIC_ENCODERS]
+        # The processes are polled every POLL_S, not after each message: at four messages a
+        # lock-step sample, polling after each cost the monitor a third of its CPU.
+        polled = 0.0
         while True:
             session.spin_once(0.05)
             now = time.monotonic()
@@ -264,6 +294,8 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                 seen, progress_at = len(samples), now
             if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
                 timed_out = True
+                break
+            if mode == "lockstep" and (gave_up := _not_answering(monitor)):
                 break
             if any(p.poll() is not None for p in procs.values() if p is not plant):
                 break
@@ -290,7 +322,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         session.close()
     plant_status = _plant_status(monitor)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
-            "timed_out": timed_out, "commands_seen": monitor.commands,
+            "timed_out": timed_out, "gave_up": gave_up, "commands_seen": monitor.commands,
             "lockstep_timeouts": monitor.counter("lockstep_timeouts"),
             # The plant's own account of its stream (its last diagnostics): what a
             # recording of the run is checked against.
@@ -298,6 +330,9 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                                                           "last_stamp", "ack_waits",
                                                           "finished", "error")
                              if k in plant_status},
+            # What a plant that never started was waiting for (a controller that does not
+            # subscribe every sample topic, say).
+            "plant_waiting_for": plant_status.get("waiting_for", ""),
             **graph.extra(monitor)}
     return graph.rows(monitor), info
 
@@ -520,6 +555,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     add_run_arguments(ap)
     ap.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime",
                     help="plant time mode (default realtime)")
+    ap.add_argument("--controller", metavar="CMD", help="trms: run your controller instead "
+                    "of tsmc_node: a command line (run in the rig's domain with --ros-args "
+                    "-r __ns:=/trms -p pitch_offset:=... -p yaw_offset:=... -p "
+                    "sample_period:=... appended), or module:Class, a law run by law_node; "
+                    "the figures come from the contract's topics (docs/controllers.md)")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
     ap.add_argument("--bag", metavar="PATH", help="record every topic of the run to this "
@@ -540,8 +580,16 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
+    if args.rig == "heli3dof" and args.controller:
+        ap.error("--controller runs trms so far (the helicopter's reference signals are "
+                 "published by mfc_node only; issue 22)")
     try:
-        graph, summarize, text = (heli_graph if args.rig == "heli3dof" else trms_graph)(args)
+        if args.controller:
+            from rotor_compose.rig_user import user_trms_graph
+            graph, summarize, text = user_trms_graph(args)
+        else:
+            graph, summarize, text = (heli_graph if args.rig == "heli3dof"
+                                      else trms_graph)(args)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rig: {err}\n")
         sys.exit(2)
@@ -561,16 +609,30 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stderr.write(f"rig: {args.rig} ({graph.duration:g} s, {args.mode}), starting "
                          f"{names}...\n")
         rows, info = run_graph(graph, args.mode, graph_env(), log)
+    except ConfigError as err:        # a user's controller command that cannot start
+        sys.stderr.write(f"rig: {err}\n")
+        sys.exit(2)
     except KeyboardInterrupt:
         sys.stderr.write("rig: interrupted\n")
         sys.exit(130)
     finally:
         if log is not None:
             log.close()
+    if info["gave_up"]:
+        sys.stderr.write(f"rig: gave up the run: {info['gave_up']} (see --log)\n")
+        if len(rows) < 2:           # nothing to summarise: the run info is the account
+            if args.json:
+                sys.stdout.write(json.dumps(info, indent=2) + "\n")
+            sys.exit(1)
     if len(rows) < 2:
-        sys.stderr.write(f"rig: no closed-loop samples were seen over DDS ({info})\n")
+        waited = (f"; the plant was waiting for {info['plant_waiting_for']}"
+                  if info["plant_waiting_for"] else "")
+        sys.stderr.write(f"rig: no closed-loop samples were seen over DDS{waited} ({info})\n")
         sys.exit(1)
     summary = {**summarize(rows), **info}
+    if args.controller:
+        from rotor_compose.rig_user import misbehaviour
+        summary["controller_faults"] = misbehaviour(info)
     emit_run(args, summary, rows, columns, lambda: text(summary, info), prog="rig")
     recorder_code = info["exit_codes"].get("recorder", 0)
     gaps = (recording_gaps(args.bag, info["plant_stream"], graph.namespace, args.mode)
@@ -596,6 +658,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     bad = {k: v for k, v in info["exit_codes"].items() if v not in (0, -2)}
     if bad:
         sys.stderr.write(f"rig: node exit codes {bad}\n")
+        sys.exit(1)
+    if info["gave_up"] or (args.controller and not info["commands_seen"]):
         sys.exit(1)
     if gaps:
         sys.exit(EXIT_INCOMPLETE_BAG)

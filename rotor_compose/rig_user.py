@@ -1,0 +1,169 @@
+"""``rig trms --controller CMD``: the rig's graph with the user's controller in place of ours.
+
+The controller is a command line (``python my_node.py``, ``ros2 run my_pkg my_node``), or
+``module:Class``, a ROS-free law run by ``law_node`` on the controller kit's shell. rig
+runs it in the rig's domain and namespace with, as ROS arguments, ``-r __ns:=/trms`` and
+the parameters ``pitch_offset``, ``yaw_offset`` (where each encoder reading is zero, from
+the scenario's start pose) and ``sample_period`` (docs/controllers.md). A plain rclpy node
+that does not declare them ignores them.
+
+The figures are computed from the contract's topics alone (encoders, tachometers, the
+``motor_voltage`` commands), as ``simulate()`` computes them offline, with the plant's own
+counters of the commands it clamped or rejected and of the watchdog's trips: a controller
+that answers too little, twice, with the wrong length or not at all is named in the
+summary (and, in lock-step, given up on instead of holding the run for hours).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+import shutil
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from rotor_base import contract
+from rotor_base.errors import ConfigError
+from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
+from rotor_base.stamps import stamp_seconds
+from rotor_compose import trms_loop
+from rotor_compose.any_controller import TRMS_COLUMNS
+from rotor_compose.rig import Graph, NodeProc, Summary, Text, _plant_status
+from rotor_compose.sim import format_summary, scenario_for
+
+if TYPE_CHECKING:
+    from rotor_compose.monitor_node import Monitor
+
+# ``module:Class`` (a law for law_node) rather than a command line.
+_LAW = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+# The plant's counters a user's controller is judged by (docs/contract.md, diagnostics).
+PLANT_COUNTERS = ("samples", "commands_valid", "rejected_length", "rejected_nonfinite",
+                  "clamped", "watchdog_trips", "lockstep_timeouts", "extra_answers")
+
+
+def controller_command(spec: str) -> tuple[str, ...]:
+    """The command line of ``--controller SPEC``: ``module:Class`` runs ``law_node`` with
+    that law; anything else is a command line, split as a shell would.
+
+    Raises
+    ------
+    ConfigError
+        An empty command, unbalanced quotes, or a program that is not there.
+    """
+    if _LAW.match(spec):
+        return (sys.executable, "-m", "rotor_control.law_node", "--ros-args",
+                "-p", f"law:={spec}")
+    try:
+        cmd = tuple(shlex.split(spec))
+    except ValueError as err:
+        raise ConfigError(f"--controller {spec!r}: {err}") from err
+    if not cmd:
+        raise ConfigError("--controller '': expected a command line or module:Class")
+    if shutil.which(cmd[0]) is None:
+        raise ConfigError(f"--controller {spec!r}: no program '{cmd[0]}' (not on PATH, not "
+                          "an executable file)")
+    return cmd
+
+
+def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.ndarray:
+    """The run's rows (:data:`rotor_compose.any_controller.TRMS_COLUMNS`, t from 0) from
+    the contract's topics: each sample's encoders and tachometers and the command that
+    answered it (the monitor's pairing). A sample without an answer holds the last one
+    (0 V before the first), as the plant does; ``saturated`` and ``clamped`` mark an answer
+    beyond ``limits``, ``rejected`` one of the wrong length or not finite."""
+    enc, tach = (m.samples[t] for t in (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS))
+    stamps = sorted(set(enc) & set(tach))
+    if not stamps:
+        return np.zeros((0, len(TRMS_COLUMNS)))
+    lo, hi = np.array(limits).T
+    held = np.zeros(len(limits))
+    rows = []
+    for ns in stamps:
+        answer = m.answers.get(ns)
+        beyond = rejected = 0.0
+        if answer is not None:
+            a = np.array(answer, dtype=float)
+            if a.shape != held.shape or not np.all(np.isfinite(a)):
+                rejected = 1.0
+            else:
+                beyond = float(np.any((a < lo) | (a > hi)))
+                held = np.clip(a, lo, hi)
+        rows.append([stamp_seconds(ns - stamps[0]), *enc[ns][:2], *tach[ns][:2], *held,
+                     beyond, beyond, rejected])
+    return np.array(rows)
+
+
+def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
+    """The TRMS graph with ``args.controller`` as its controller."""
+    if args.controller_params:
+        raise ConfigError("--controller-params is for our controller (tsmc_node); a user's "
+                          "controller takes its parameters in its own command line")
+    cmd = controller_command(args.controller)
+    scenario = scenario_for("trms", args.scenario, args.duration)
+    plant_file = Path(args.params_file or default_config("trms.yaml"))
+    plant = trms_loop.setup_plant(load_ros_params(plant_file, "trms_node"), scenario,
+                                  args.seed)
+    offsets = plant.encoder_zero
+    limits = contract.TRMS.voltage_limits
+    ctrl = NodeProc("", None, {"pitch_offset": offsets[0], "yaw_offset": offsets[1],
+                               "sample_period": 1.0 / plant.node.sensor_rate}, command=cmd)
+    graph = Graph(contract.TRMS.namespace,
+                  NodeProc("rotor_plant.trms.node", plant_file,
+                           {**scenario.plant, "seed": args.seed}),
+                  [ctrl], {"encoders": "position", "tachometers": "velocity"},
+                  lambda m: contract_rows(m, limits), scenario.duration,
+                  extra=_judged,
+                  run={"rig": "trms", "scenario": scenario.name, "seed": args.seed,
+                       "event_time": scenario.event_time, "duration": scenario.duration,
+                       "controller": args.controller})
+
+    def summary(rows: np.ndarray) -> dict[str, Any]:
+        return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,
+                **trms_loop.regulation_figures(offsets, scenario.event_time, rows[:, 0],
+                                               rows[:, 1:3], rows[:, 5:7], rows[:, 7])}
+
+    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
+        lines = [format_summary(f"rig trms over DDS, controller {args.controller!r}, "
+                                f"scenario {scenario.name}, seed {args.seed}, "
+                                f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
+        lines += [f"  controller: {line}" for line in misbehaviour(info)]
+        return "\n".join(lines)
+
+    return graph, summary, text
+
+
+def _judged(m: Monitor) -> dict[str, Any]:
+    """What the run info adds for a user's controller: the plant's counters of the
+    samples it sent and of the commands it took, clamped or rejected."""
+    return {"plant_counters": {k: int(v) for k, v in _plant_status(m).items()
+                               if k in PLANT_COUNTERS and v.lstrip("-").isdigit()}}
+
+
+def misbehaviour(info: dict[str, Any]) -> list[str]:
+    """What the controller did that a controller must not, in words (empty: nothing)."""
+    c = info.get("plant_counters", {})
+    out = []
+    commands = (c.get("commands_valid", 0) + c.get("rejected_length", 0)
+                + c.get("rejected_nonfinite", 0))
+    if info.get("commands_seen", 0) == 0:
+        out.append("sent no command at all (is it publishing motor_voltage in /trms?)")
+    elif commands < c.get("samples", 0):
+        out.append(f"answered {commands} of the plant's {c['samples']} samples")
+    if info.get("gave_up"):
+        out.append(f"rig gave up: {info['gave_up']}")
+    if c.get("rejected_length") or c.get("rejected_nonfinite"):
+        out.append(f"{c.get('rejected_length', 0)} commands of the wrong length and "
+                   f"{c.get('rejected_nonfinite', 0)} not finite, rejected by the plant")
+    if c.get("extra_answers"):
+        out.append(f"answered {c['extra_answers']} samples more than once (lock-step)")
+    if c.get("clamped"):
+        out.append(f"{c['clamped']} commands beyond the limits, clamped by the plant")
+    if c.get("watchdog_trips"):
+        out.append(f"went silent: the plant's watchdog stopped the motors "
+                   f"{c['watchdog_trips']} times")
+    return out

@@ -1,0 +1,118 @@
+"""``rig trms --controller``: a user's controller in the rig's graph, in both time modes,
+judged by the contract's topics alone (docs/controllers.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
+
+from rotor_compose import rig
+from rotor_compose.any_controller import TRMS_COLUMNS, simulate
+from rotor_compose.rig_user import controller_command
+
+TEST = Path(__file__).resolve().parent
+PLAIN = f"{sys.executable} {TEST / 'plain_controller.py'}"
+
+
+def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str) -> tuple[int, dict, str]:
+    """``rig trms ARGS --json --csv`` as a user runs it; exit code, JSON, stderr."""
+    env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(TEST), str(ROOT)])}
+    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", *args, "--json",
+                          "--csv", str(tmp_path / "rig.csv"), "--log",
+                          str(tmp_path / "nodes.log")],
+                         env=env, cwd=ROOT, capture_output=True, text=True,
+                         timeout=RIG_RUN_GUARD, check=False)
+    assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []
+    return out.returncode, json.loads(out.stdout) if out.stdout.strip() else {}, out.stderr
+
+
+@pytest.mark.slow
+def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
+                                                                         tmp_path) -> None:
+    """The user's ROS-free class, run by law_node on the kit's shell in rig's graph, gives
+    the samples and commands simulate() gives offline: same scenario, seed and law."""
+    from test_any_controller import Tsmc
+
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
+                        "--seed", "4", "--controller", "test_any_controller:Tsmc")
+    assert code == 0, err
+    assert s["controller_faults"] == []
+    assert s["lockstep_timeouts"] == 0
+    rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    offline = simulate(Tsmc, "trms", "pitch_disturbance", seed=4, duration=2.0)
+    assert rows.shape == offline.rows.shape == (1000, len(TRMS_COLUMNS))
+    # Every column but "saturated": offline it is the law's own flag (TSMC limits its
+    # command itself), over DDS a command beyond the limits (none: the plant clamped 0).
+    same = [i for i, c in enumerate(TRMS_COLUMNS) if c != "saturated"]
+    np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
+    for key in ("rms_error", "peak_error", "final_error", "control_effort_rms"):
+        assert s[key] == offline.summary[key], key
+
+
+def test_a_controller_that_never_answers_is_named_and_the_run_given_up(ros_env,
+                                                                        tmp_path) -> None:
+    """Lock-step would wait the plant's lockstep_timeout (10 s) on every sample: hours."""
+    code, info, err = _rig(ros_env, tmp_path, "--mode", "lockstep",
+                           "--controller", f"{PLAIN} silent")
+    assert code == 1, err
+    assert info["gave_up"]
+    assert info["commands_seen"] == 0
+
+
+def test_commands_of_the_wrong_length_are_counted_by_the_plant_and_named(ros_env,
+                                                                          tmp_path) -> None:
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "1",
+                        "--controller", f"{PLAIN} short")
+    assert code == 0, err
+    counters = s["plant_counters"]
+    assert counters["rejected_length"] == counters["samples"] == 500
+    assert counters["commands_valid"] == 0
+    assert len(s["controller_faults"]) == 1
+
+
+@pytest.mark.realtime
+def test_a_plain_rclpy_controller_closes_the_loop_in_real_time(ros_env, tmp_path) -> None:
+    """A node that follows the contract and nothing else (no kit): rig runs it and the
+    figures come from the contract's topics."""
+    code, s, err = _rig(ros_env, tmp_path, "--duration", "2", "--controller",
+                        f"{PLAIN} hold")
+    assert code == 0, err
+    rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    assert len(rows) > 100
+    answered = rows[:, TRMS_COLUMNS.index("voltage_main")] == 1.0
+    assert answered.sum() > len(rows) / 2
+    assert s["plant_counters"]["commands_valid"] > 0
+
+
+@pytest.mark.parametrize(("spec", "why"), [
+    ("no_such_program --flag", "no program 'no_such_program'"),
+    ("'unbalanced", "No closing quotation"),
+    ("", "expected a command line or module:Class"),
+])
+def test_a_controller_command_that_cannot_run_is_refused_before_anything_starts(
+        spec, why) -> None:
+    from rotor_base.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=why):
+        controller_command(spec)
+
+
+def test_a_law_name_runs_law_node_and_a_command_runs_as_given() -> None:
+    assert controller_command("my_pkg.law:Lqr")[1:] == (
+        "-m", "rotor_control.law_node", "--ros-args", "-p", "law:=my_pkg.law:Lqr")
+    assert controller_command(f"{sys.executable} -u x.py")[1:] == ("-u", "x.py")
+
+
+def test_rig_refuses_a_bad_controller_in_one_line_and_heli_for_now() -> None:
+    bad = run_cli(rig.main, "trms", "--controller", "no_such_program")
+    assert bad.returncode == 2
+    assert bad.stderr.count("\n") == 1
+    heli = run_cli(rig.main, "heli3dof", "--controller", "x:Y")
+    assert heli.returncode == 2
