@@ -214,12 +214,16 @@ def main(argv: Sequence[str] | None = None) -> None:
                      help="trms: print the tsmc_node parameter file (config/tsmc.yaml)")
     ap.add_argument("--paper", action="store_true", help="with --tsmc-config / --mfc-config: "
                     "the paper's law and rate filter exactly (config/*_paper.yaml)")
+    out.add_argument("--lqr-config", action="store_true",
+                     help="trms: print the example LQR's parameter file, designed in volts "
+                     "(examples/trms_lqr.yaml; rotor_compose.lqr_design)")
     out.add_argument("--mfc-config", action="store_true",
                      help="heli3dof: print the mfc_node parameter file (config/mfc.yaml)")
     out.add_argument("--rls-config", action="store_true",
                      help="heli3dof: print the rls_node parameter file (config/rls.yaml)")
     args = ap.parse_args(argv)
-    wrong = (args.mfc_config or args.rls_config) if args.rig == "trms" else args.tsmc_config
+    wrong = ((args.mfc_config or args.rls_config) if args.rig == "trms"
+             else args.tsmc_config or args.lqr_config)
     if wrong:
         ap.error(f"that config option does not apply to {args.rig}")
     if args.paper and not (args.tsmc_config or args.mfc_config):
@@ -236,6 +240,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.tsmc_config:
         sys.stdout.write(tsmc_config(params, result, args.paper, args.params_file))
+    elif args.lqr_config:
+        from rotor_compose.lqr_design import lqr_config
+        sys.stdout.write(lqr_config(params, args.params_file))
     elif args.mfc_config:
         sys.stdout.write(mfc_config(heli, result, args.paper, args.params_file))
     elif args.rls_config:

@@ -553,13 +553,26 @@ def main(argv: Sequence[str] | None = None) -> None:
                                  epilog="The figures, their names and definitions: "
                                  "docs/figures.md.")
     add_run_arguments(ap)
-    ap.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime",
-                    help="plant time mode (default realtime)")
-    ap.add_argument("--controller", metavar="CMD", help="trms: run your controller instead "
+    ap.add_argument("--mode", choices=["realtime", "lockstep"],
+                    help="plant time mode (default realtime; --scorecard: lockstep)")
+    ap.add_argument("--controller", metavar="CMD", action="append", help="trms: run your "
+                    "controller instead "
                     "of tsmc_node: a command line (run in the rig's domain with --ros-args "
-                    "-r __ns:=/trms -p pitch_offset:=... -p yaw_offset:=... -p "
-                    "sample_period:=... appended), or module:Class, a law run by law_node; "
-                    "the figures come from the contract's topics (docs/controllers.md)")
+                    "-r __ns:=/trms -p pitch_offset:=... -p yaw_offset:=... "
+                    "appended), or module:Class, a law run by law_node; "
+                    "the figures come from the contract's topics (docs/controllers.md); "
+                    "with --scorecard, once per controller")
+    card = ap.add_argument_group("scorecard (trms)")
+    card.add_argument("--scorecard", action="store_true", help="run our TSMC, the paper's "
+                      "TSMC and each --controller through the standard scenarios over "
+                      "--seeds in lock-step; print one table; write it (txt, json, csv), "
+                      "the bags and an overlay plot to --out")
+    card.add_argument("--seeds", default="0", help="with --scorecard: comma-separated seeds "
+                      "(default 0)")
+    card.add_argument("--scenarios", help="with --scorecard: comma-separated scenarios "
+                      "(default pitch_disturbance,yaw_disturbance,start_offset,from_rest)")
+    card.add_argument("--out", default="scorecard", help="with --scorecard: the folder for "
+                      "the table, bags and plot (default ./scorecard)")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
     ap.add_argument("--log", help="write the nodes' output to this file (default: discard)")
     ap.add_argument("--bag", metavar="PATH", help="record every topic of the run to this "
@@ -580,9 +593,17 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
-    if args.rig == "heli3dof" and args.controller:
-        ap.error("--controller runs trms so far (the helicopter's reference signals are "
-                 "published by mfc_node only; issue 22)")
+    if args.rig == "heli3dof" and (args.controller or args.scorecard):
+        ap.error("--controller and --scorecard run trms so far (the helicopter's reference "
+                 "signals are published by mfc_node only; issue 22)")
+    controllers = args.controller or []
+    if args.scorecard:
+        _scorecard(ap, args, controllers)
+        return
+    if len(controllers) > 1:
+        ap.error("one --controller per run (several go with --scorecard)")
+    args.mode = args.mode or "realtime"
+    args.controller = controllers[0] if controllers else None
     try:
         if args.controller:
             from rotor_compose.rig_user import user_trms_graph
@@ -663,6 +684,31 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(1)
     if gaps:
         sys.exit(EXIT_INCOMPLETE_BAG)
+
+
+def _scorecard(ap: argparse.ArgumentParser, args: argparse.Namespace,
+               controllers: list[str]) -> None:
+    """``rig trms --scorecard``: the table on stdout (JSON with --json)."""
+    from rotor_compose.scorecard import format_table, run_scorecard
+
+    if args.mode == "realtime" or args.bag or args.csv or args.foxglove is not None:
+        ap.error("--scorecard runs in lock-step and writes its own bags and tables to --out "
+                 "(no --mode, --bag, --csv or --foxglove)")
+    if args.controller_params:
+        ap.error("--controller-params does not go with --scorecard (its TSMC rows are "
+                 "config/tsmc.yaml and config/tsmc_paper.yaml)")
+    try:
+        card = run_scorecard(args, controllers)
+    except ConfigError as err:
+        sys.stderr.write(f"rig: {err}\n")
+        sys.exit(2)
+    except KeyboardInterrupt:
+        sys.stderr.write("rig: interrupted\n")
+        sys.exit(130)
+    sys.stdout.write((json.dumps(card, indent=2) if args.json else format_table(card))
+                     + "\n")
+    sys.stderr.write(f"rig: wrote the scorecard to {args.out} (scorecard.txt, .json, .csv, "
+                     "overlay.png, bags/)\n")
 
 
 if __name__ == "__main__":

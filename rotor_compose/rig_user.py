@@ -3,9 +3,10 @@
 The controller is a command line (``python my_node.py``, ``ros2 run my_pkg my_node``), or
 ``module:Class``, a ROS-free law run by ``law_node`` on the controller kit's shell. rig
 runs it in the rig's domain and namespace with, as ROS arguments, ``-r __ns:=/trms`` and
-the parameters ``pitch_offset``, ``yaw_offset`` (where each encoder reading is zero, from
-the scenario's start pose) and ``sample_period`` (docs/controllers.md). A plain rclpy node
-that does not declare them ignores them.
+the parameters ``pitch_offset`` and ``yaw_offset`` (where each encoder reading is zero,
+from the scenario's start pose; ``law_node`` also gets ``sample_period``, the plant's
+1/sensor_rate) (docs/controllers.md). A plain rclpy node that does not declare them
+ignores them.
 
 The figures are computed from the contract's topics alone (encoders, tachometers, the
 ``motor_voltage`` commands), as ``simulate()`` computes them offline, with the plant's own
@@ -74,8 +75,9 @@ def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.nda
     """The run's rows (:data:`rotor_compose.any_controller.TRMS_COLUMNS`, t from 0) from
     the contract's topics: each sample's encoders and tachometers and the command that
     answered it (the monitor's pairing). A sample without an answer holds the last one
-    (0 V before the first), as the plant does; ``saturated`` and ``clamped`` mark an answer
-    beyond ``limits``, ``rejected`` one of the wrong length or not finite."""
+    (0 V before the first), as the plant does; ``saturated`` marks a command at a limit,
+    ``clamped`` an answer beyond ``limits``, ``rejected`` one of the wrong length or not
+    finite."""
     enc, tach = (m.samples[t] for t in (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS))
     stamps = sorted(set(enc) & set(tach))
     if not stamps:
@@ -93,8 +95,11 @@ def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.nda
             else:
                 beyond = float(np.any((a < lo) | (a > hi)))
                 held = np.clip(a, lo, hi)
+        # Saturated: the command held is at a limit, whoever clipped it (the law itself,
+        # as TSMC does, or the plant): the same test for every controller.
+        at_limit = float(np.any((held <= lo) | (held >= hi)))
         rows.append([stamp_seconds(ns - stamps[0]), *enc[ns][:2], *tach[ns][:2], *held,
-                     beyond, beyond, rejected])
+                     at_limit, beyond, rejected])
     return np.array(rows)
 
 
@@ -110,8 +115,10 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                                   args.seed)
     offsets = plant.encoder_zero
     limits = contract.TRMS.voltage_limits
-    ctrl = NodeProc("", None, {"pitch_offset": offsets[0], "yaw_offset": offsets[1],
-                               "sample_period": 1.0 / plant.node.sensor_rate}, command=cmd)
+    told: dict[str, Any] = {"pitch_offset": offsets[0], "yaw_offset": offsets[1]}
+    if _LAW.match(args.controller):     # law_node hands the law the plant's sample period
+        told["sample_period"] = 1.0 / plant.node.sensor_rate
+    ctrl = NodeProc("", None, told, command=cmd)
     graph = Graph(contract.TRMS.namespace,
                   NodeProc("rotor_plant.trms.node", plant_file,
                            {**scenario.plant, "seed": args.seed}),

@@ -48,8 +48,8 @@ def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
     offline = simulate(Tsmc, "trms", "pitch_disturbance", seed=4, duration=2.0)
     assert rows.shape == offline.rows.shape == (1000, len(TRMS_COLUMNS))
-    # Every column but "saturated": offline it is the law's own flag (TSMC limits its
-    # command itself), over DDS a command beyond the limits (none: the plant clamped 0).
+    # Every column but "saturated": offline it is the law's own flag, over DDS a command
+    # at a limit, whoever clipped it (the same test for every controller).
     same = [i for i, c in enumerate(TRMS_COLUMNS) if c != "saturated"]
     np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
     for key in ("rms_error", "peak_error", "final_error", "control_effort_rms"):

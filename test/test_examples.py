@@ -1,0 +1,62 @@
+"""The example controllers of docs/controllers.md: the volt linearisation they are designed
+from, their generated gains, and what they do on the emulated rig."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from rotor_compose.analysis import load_trms_params
+from rotor_compose.any_controller import simulate
+from rotor_compose.lqr_design import design_lqr, lqr_config
+from rotor_plant.trms.dc_motor import motor_torque
+from rotor_plant.trms.linear_volts import linearize_volts
+from rotor_plant.trms.model import TrmsModel, dynamics
+
+
+def test_the_volt_linearisation_is_the_derivative_of_the_plant_in_volts() -> None:
+    """Independently: central differences of the model driven through the motors."""
+    params = load_trms_params(None)
+    lin = linearize_volts(params)
+    model = TrmsModel(params.model)
+
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        tau = [motor_torque(params.motor_main, u[0], x[4]),
+               motor_torque(params.motor_tail, u[1], x[5])]
+        return dynamics(0.0, x, np.array(tau), model)
+
+    assert np.allclose(f(lin.x0, lin.u0), 0.0, atol=1e-9)         # hover is an equilibrium
+    h = 1e-6
+    A = np.column_stack([(f(lin.x0 + h * e, lin.u0) - f(lin.x0 - h * e, lin.u0)) / (2 * h)
+                         for e in np.eye(6)])
+    B = np.column_stack([(f(lin.x0, lin.u0 + h * e) - f(lin.x0, lin.u0 - h * e)) / (2 * h)
+                         for e in np.eye(2)])
+    # Central differences of a smooth model: error O(h^2) plus rounding O(eps / h).
+    np.testing.assert_allclose(lin.A, A, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(lin.B, B, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(lin.u0, [1.359, 0.620], atol=1e-3)  # docs/controllers.md
+
+
+def test_the_lqr_design_is_stable_and_its_file_has_not_drifted() -> None:
+    params = load_trms_params(None)
+    d = design_lqr(params)
+    assert d.K.shape == (2, 8)
+    assert np.all(d.closed_loop.real < 0)
+    with open(ROOT / "examples" / "trms_lqr.yaml", encoding="utf-8") as f:
+        assert f.read() == lqr_config(params), (
+            "regenerate: rotor_analysis trms --lqr-config > examples/trms_lqr.yaml")
+
+
+@pytest.mark.parametrize("scenario", ["pitch_disturbance", "yaw_disturbance", "start_offset",
+                                      "from_rest"])
+def test_the_example_lqr_regulates_every_standard_scenario(scenario) -> None:
+    from examples.trms_lqr import TrmsLqr
+
+    s = simulate(TrmsLqr, "trms", scenario, seed=0).summary
+    # Measured (seed 0): settling 3.3-5.9 s, final |error| <= 2 mrad; the bounds leave
+    # room for a retuned design, not for a controller that does not regulate.
+    assert s["settling_time"] is not None
+    assert s["settling_time"] < 8.0
+    assert max(s["final_error"].values()) < 0.02
+    assert (s["clamped_commands"], s["rejected_length"], s["watchdog_trips"]) == (0, 0, 0)
