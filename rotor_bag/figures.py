@@ -15,6 +15,7 @@ import yaml
 
 from rotor_bag.metadata import METADATA_PARAMETERS, METADATA_PROVENANCE, METADATA_RUN
 from rotor_bag.reader import BagContents, BagError, ContractTypeError, decode
+from rotor_bag.series import named_series, require, trms_closed_loop
 from rotor_base import contract
 from rotor_base.bounded import brief, clip, load_yaml
 from rotor_base.errors import ConfigError
@@ -44,7 +45,7 @@ def _grid_stamps(msgs: list[Any]) -> np.ndarray | None:
         return None
     first = msgs[0]
     if hasattr(first, "header"):
-        return np.array([_stamp(m) for m in msgs], dtype=np.int64)
+        return np.array([msg_ns(m.header.stamp) for m in msgs], dtype=np.int64)
     if hasattr(first, "clock") and hasattr(first.clock, "nanosec"):
         return np.array([int(m.clock.sec) * 1_000_000_000 + int(m.clock.nanosec)
                          for m in msgs], dtype=np.int64)
@@ -152,15 +153,6 @@ def node_parameters(bag: BagContents) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _number(params: dict[str, Any], key: str, node: str) -> float:
-    """A stored parameter that must be a number (BagError if the bag says otherwise)."""
-    value = params.get(key, 0.0)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise BagError(f"stored parameter '{key}' of {node} is {brief(value)}: expected a "
-                       "number")
-    return float(value)
-
-
 def _numbers(params: dict[str, Any], key: str, node: str) -> list[float]:
     value = params.get(key) or []
     if not isinstance(value, list) or any(
@@ -168,13 +160,6 @@ def _numbers(params: dict[str, Any], key: str, node: str) -> list[float]:
         raise BagError(f"stored parameter '{key}' of {node} is {brief(value)}: expected a "
                        "list of numbers")
     return [float(v) for v in value]
-
-
-def _require(series: dict[str, np.ndarray], names: tuple[str, ...], topic: str) -> None:
-    missing = [n for n in names if n not in series]
-    if missing:
-        raise BagError(f"'{topic}' has no {', '.join(repr(n) for n in missing)} "
-                       f"(its names: {', '.join(series) or 'none'})")
 
 
 def provenance(bag: BagContents) -> dict[str, str]:
@@ -205,23 +190,6 @@ def rigs(bag: BagContents) -> list[str]:
     """The rigs whose encoder topic is in the bag."""
     return [name for name, c in (("trms", contract.TRMS), ("heli3dof", contract.HELI3DOF))
             if f"{c.namespace}/{contract.TOPIC_ENCODERS}" in bag.messages]
-
-
-def _stamp(msg: Any) -> int:
-    return msg_ns(msg.header.stamp)
-
-
-def named_series(bag: BagContents, topic: str, field: str = "position"
-                 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Stamps [ns] and the named values of a JointState topic (one array per name)."""
-    msgs = [m for _, m in decode(bag, topic)] if topic in bag.messages else []
-    if not msgs:
-        return np.zeros(0, dtype=np.int64), {}
-    names = list(msgs[0].name)
-    stamps = np.array([_stamp(m) for m in msgs], dtype=np.int64)
-    values = np.array([list(getattr(m, field)) if len(getattr(m, field)) == len(names)
-                       else [np.nan] * len(names) for m in msgs], dtype=float)
-    return stamps, {n: values[:, i] for i, n in enumerate(names)}
 
 
 def last_diagnostics(bag: BagContents, ns: str, status_suffix: str) -> dict[str, str]:
@@ -301,28 +269,19 @@ def trms_figures(bag: BagContents) -> dict[str, Any]:
     (errors from the encoders and the controller's offsets, figures after the run's
     event), the disturbance pulses and fault windows of the plant's parameters."""
     ns = contract.TRMS.namespace
-    t_enc, enc = named_series(bag, f"{ns}/encoders")
-    t_st, st = named_series(bag, f"{ns}/tsmc_state")
-    if not len(t_enc) or not len(t_st):
-        return {"error": "no encoder or tsmc_state samples"}
-    _require(enc, contract.TRMS.encoder_joints, f"{ns}/encoders")
-    _require(st, ("voltage_main", "voltage_tail", "saturated"), f"{ns}/tsmc_state")
     params = node_parameters(bag)
     tsmc, plant = _params_of(params, "tsmc_node"), _params_of(params, "trms_node")
-    common, ie, is_ = np.intersect1d(t_enc, t_st, return_indices=True)
-    if not len(common):
-        return {"error": "no encoder sample has the stamp of a tsmc_state sample"}
-    t = (common - common[0]) * 1e-9
-    errors = np.column_stack([enc["pitch"][ie] + _number(tsmc, "pitch_offset", "tsmc_node"),
-                              enc["yaw"][ie] + _number(tsmc, "yaw_offset", "tsmc_node")])
-    volts = np.column_stack([st["voltage_main"][is_], st["voltage_tail"][is_]])
-    sat = st["saturated"][is_] > 0.5
+    loop = trms_closed_loop(bag, tsmc, run_info(bag))
+    if isinstance(loop, str):
+        return {"error": loop}
+    t = (loop.stamps - loop.stamps[0]) * 1e-9
+    errors, volts, sat = loop.errors, loop.volts, loop.saturated
     events = disturbance_events(plant)
     s = regulation_summary(t, errors, volts, sat, event_time(bag, events), BAND)
     diag = last_diagnostics(bag, ns, ": plant")
     # Chatter over the holding phases: before the event and from settling on (as rig).
     hold = holding_windows(t, [(s["event_time"], s["settling_time"])])
-    return {"rig": "trms", **s, "disturbances": events,
+    return {"rig": "trms", **s, "commands_from": loop.source, "disturbances": events,
             "chatter": chatter_summary(t, volts, ("main", "tail"), hold),
             "watchdog_trips": int(diag.get("watchdog_trips", 0) or 0),
             "faults": fault_windows(bag, "trms_node"), "plant_counters": diag,
@@ -354,7 +313,7 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
     if not len(t_st):
         return {"error": "no mfc_state samples"}
-    _require(st, ("e1", "e2", "voltage_front", "voltage_back", "saturated", "u_m1", "u_m2",
+    require(st, ("e1", "e2", "voltage_front", "voltage_back", "saturated", "u_m1", "u_m2",
                   "cos_guard", "thrust_guard"), f"{ns}/{contract.TOPIC_MFC_STATE}")
     t = (t_st - t_st[0]) * 1e-9
     e1, e2 = st["e1"], st["e2"]

@@ -20,9 +20,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rotor_bag.figures import BAND, named_series, node_parameters
+from rotor_bag.figures import BAND, named_series, node_parameters, run_info
 from rotor_bag.prediction import Prediction
-from rotor_bag.reader import BagContents
+from rotor_bag.reader import BagContents, BagError
+from rotor_bag.series import trms_closed_loop
 from rotor_base import contract
 from rotor_base.excitation import Excitation, ExcitationParams
 
@@ -77,16 +78,20 @@ def run_series(bag: BagContents, rig: str) -> RunSeries:
     """The drawn series of one rig in a bag."""
     if rig == "trms":
         ns = contract.TRMS.namespace
-        t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
-        t_st, st = named_series(bag, f"{ns}/tsmc_state")
         tsmc = _params(bag, "tsmc_node")
-        common, ie, is_ = _common(t_enc, t_st)
-        err = {n: enc[n][ie] + float(tsmc.get(f"{n}_offset", 0.0)) for n in ("pitch", "yaw")}
-        lim = float(tsmc.get("motor_main.voltage_limit", 2.5))
-        return RunSeries("trms", (common - common[0]) * 1e-9, err, {}, err,
-                         {"main": st["voltage_main"][is_], "tail": st["voltage_tail"][is_]},
-                         (-lim, lim), {"s1": st["s1"][is_], "s2": st["s2"][is_]},
-                         np.zeros(0), {}, {})
+        loop = trms_closed_loop(bag, tsmc, run_info(bag))
+        if isinstance(loop, str):
+            raise BagError(f"nothing to plot of the TRMS: {loop}")
+        t_st, st = named_series(bag, f"{ns}/tsmc_state")
+        _, _, is_ = _common(loop.stamps, t_st)
+        err = {"pitch": loop.errors[:, 0], "yaw": loop.errors[:, 1]}
+        lim = float(tsmc.get("motor_main.voltage_limit", contract.TRMS.voltage_limits[0][1]))
+        # The sliding variables are TSMC's own; any other controller has none to draw.
+        sliding = ({"s1": st["s1"][is_], "s2": st["s2"][is_]}
+                   if loop.source == "tsmc_state" and "s1" in st else {})
+        return RunSeries("trms", (loop.stamps - loop.stamps[0]) * 1e-9, err, {}, err,
+                         {"main": loop.volts[:, 0], "tail": loop.volts[:, 1]},
+                         (-lim, lim), sliding, np.zeros(0), {}, {})
     ns = contract.HELI3DOF.namespace
     t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
@@ -225,7 +230,8 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
     rig = rig_names[0]          # one rig per run is what rig --bag records
     s, fig_data = run_series(bag, rig), report["rigs"][rig]
     has_est = bool(s.estimates)
-    n_run = 4 if rig == "trms" else (5 if has_est else 4)
+    # A TRMS run of another controller than TSMC has no sliding variables to draw.
+    n_run = (4 if s.sliding else 3) if rig == "trms" else (5 if has_est else 4)
     predictions = [p for p in predictions if p.mask().any()]
     n_fit = (sum(u == "rad" for u in predictions[0].units) + 1) if predictions else 0
     n_panels = n_run + n_fit
@@ -239,12 +245,13 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
         _voltage_panel(axes[2], s, c[2:4])
         axes[2].set_title(f"raw (faint) and {SMOOTH_S * 1000:g} ms moving average",
                           fontsize="small", loc="left")
-        for (name, v), colour in zip(s.sliding.items(), c[4:6], strict=False):
-            axes[3].plot(s.t, v, color=colour, lw=0.8, label=name)
-        axes[3].axhline(0.0, color="k", lw=0.6)
-        axes[3].set_ylabel("s = Cᵀ(x - x*) [-]")
-        axes[3].set_title("sliding variables (C: orthonormal, mixed rad and rad/s)",
-                          fontsize="small", loc="left")
+        if s.sliding:
+            for (name, v), colour in zip(s.sliding.items(), c[4:6], strict=False):
+                axes[3].plot(s.t, v, color=colour, lw=0.8, label=name)
+            axes[3].axhline(0.0, color="k", lw=0.6)
+            axes[3].set_ylabel("s = Cᵀ(x - x*) [-]")
+            axes[3].set_title("sliding variables (C: orthonormal, mixed rad and rad/s)",
+                              fontsize="small", loc="left")
     else:
         for ax, name, colour in ((axes[0], "elevation", c[0]), (axes[1], "travel", c[1])):
             ax.plot(s.t, s.outputs[name], color=colour, lw=1.0, label=name)

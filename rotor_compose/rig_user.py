@@ -127,7 +127,9 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                   extra=_judged,
                   run={"rig": "trms", "scenario": scenario.name, "seed": args.seed,
                        "event_time": scenario.event_time, "duration": scenario.duration,
-                       "controller": args.controller})
+                       "controller": args.controller,
+                       # What bag_review needs to judge any controller's run.
+                       "pitch_offset": offsets[0], "yaw_offset": offsets[1]})
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
 
-from rotor_compose import rig
+from rotor_compose import review_fit, rig
 from rotor_compose.any_controller import TRMS_COLUMNS, simulate
 from rotor_compose.rig_user import controller_command
 
@@ -40,8 +40,10 @@ def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     the samples and commands simulate() gives offline: same scenario, seed and law."""
     from test_any_controller import Tsmc
 
+    bag = tmp_path / "run.mcap"
     code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
-                        "--seed", "4", "--controller", "test_any_controller:Tsmc")
+                        "--seed", "4", "--controller", "test_any_controller:Tsmc",
+                        "--bag", str(bag))
     assert code == 0, err
     assert s["controller_faults"] == []
     assert s["lockstep_timeouts"] == 0
@@ -54,6 +56,15 @@ def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
     for key in ("rms_error", "peak_error", "final_error", "control_effort_rms"):
         assert s[key] == offline.summary[key], key
+    # The bag of a controller with no state topic of its own gets the same figures in
+    # review, from the contract's topics and the offsets rig stored in the run info.
+    review = run_cli(review_fit.main, str(bag), "--json")
+    assert review.returncode == 0, review.stderr
+    fig = json.loads(review.stdout)["rigs"]["trms"]
+    assert fig["commands_from"] == "motor_voltage"
+    for key in ("settling_time", "rms_error", "peak_error", "control_effort_rms",
+                "saturation_fraction"):
+        assert fig[key] == s[key], key
 
 
 def test_a_controller_that_never_answers_is_named_and_the_run_given_up(ros_env,
