@@ -88,6 +88,24 @@ def test_commands_of_the_wrong_length_are_counted_by_the_plant_and_named(ros_env
     assert len(s["controller_faults"]) == 1
 
 
+@pytest.mark.slow
+def test_the_plain_rclpy_example_is_the_kit_example_sample_for_sample(ros_env,
+                                                                     tmp_path) -> None:
+    """examples/trms_lqr_node.py (no kit) and examples.trms_lqr:TrmsLqr offline: the same
+    law, so in lock-step the same samples and commands."""
+    from examples.trms_lqr import TrmsLqr
+
+    node = f"{sys.executable} {ROOT / 'examples' / 'trms_lqr_node.py'}"
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
+                        "--scenario", "start_offset", "--controller", node)
+    assert code == 0, err
+    assert s["controller_faults"] == []
+    rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    offline = simulate(TrmsLqr, "trms", "start_offset", seed=0, duration=2.0)
+    same = [i for i, c in enumerate(TRMS_COLUMNS) if c != "saturated"]
+    np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
+
+
 @pytest.mark.realtime
 def test_a_plain_rclpy_controller_closes_the_loop_in_real_time(ros_env, tmp_path) -> None:
     """A node that follows the contract and nothing else (no kit): rig runs it and the
