@@ -25,7 +25,8 @@ from typing import Any
 from common import ROOT, emit
 from lockstep import _env
 
-from rotor_compose.rig import NodeProc, ros_value, run_graph, trms_graph
+from rotor_compose.graph_run import NodeProc, ros_value, run_graph
+from rotor_compose.rig import trms_graph
 from rotor_compose.udp_pair import bound_port
 
 CFG = ROOT / "config"

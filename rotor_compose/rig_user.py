@@ -34,7 +34,7 @@ from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
 from rotor_compose import trms_loop
 from rotor_compose.any_controller import TRMS_COLUMNS
-from rotor_compose.rig import Graph, NodeProc, Summary, Text, _plant_status
+from rotor_compose.graph_run import Graph, NodeProc, Summary, Text, plant_status
 from rotor_compose.sim import format_summary, scenario_for
 
 if TYPE_CHECKING:
@@ -149,7 +149,7 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
 def _judged(m: Monitor) -> dict[str, Any]:
     """What the run info adds for a user's controller: the plant's counters of the
     samples it sent and of the commands it took, clamped or rejected."""
-    return {"plant_counters": {k: int(v) for k, v in _plant_status(m).items()
+    return {"plant_counters": {k: int(v) for k, v in plant_status(m).items()
                                if k in PLANT_COUNTERS and v.lstrip("-").isdigit()}}
 
 

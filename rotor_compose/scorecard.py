@@ -27,7 +27,7 @@ import numpy as np
 
 from rotor_base.errors import ConfigError
 from rotor_base.resources import default_config
-from rotor_compose.rig import graph_env, recorder_proc, run_graph
+from rotor_compose.graph_run import graph_env, recorder_proc, run_graph
 from rotor_compose.rig_user import misbehaviour, user_trms_graph
 
 #: The rig's standard scenarios (config/trms_scenarios.yaml), in the table's order.

@@ -40,8 +40,8 @@ from typing import Any
 
 import pytest
 
+from rotor_compose.graph_run import TRANSPORT_KEYS, graph_env
 from rotor_compose.processes import stop as stop_process
-from rotor_compose.rig import TRANSPORT_KEYS, graph_env
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"

@@ -26,7 +26,7 @@ EXIT_INCOMPLETE_BAG = 3
 
 
 def recording_gaps(*args, **kwargs) -> list[str]:
-    from rotor_compose.rig import recording_gaps as gaps
+    from rotor_compose.recording_check import recording_gaps as gaps
 
     return gaps(*args, **kwargs)
 

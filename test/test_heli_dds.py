@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from rotor_compose.rig import LOCKSTEP_PATIENCE
+from rotor_compose.graph_run import LOCKSTEP_PATIENCE
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 

@@ -521,7 +521,8 @@ def test_the_tsmc_loop_closes_and_settles_through_the_driver(procs, ros_env) -> 
     """The benchmark's run, with a generous bound (benchmarks/udp_driver.py measures)."""
     import argparse
 
-    from rotor_compose.rig import NodeProc, ros_value, run_graph, trms_graph
+    from rotor_compose.graph_run import NodeProc, ros_value, run_graph
+    from rotor_compose.rig import trms_graph
 
     graph, summarize, _ = trms_graph(argparse.Namespace(
         scenario="pitch_disturbance", duration=None, seed=0, params_file=None,
