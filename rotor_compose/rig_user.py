@@ -153,12 +153,17 @@ def _judged(m: Monitor) -> dict[str, Any]:
                                if k in PLANT_COUNTERS and v.lstrip("-").isdigit()}}
 
 
+def commands_taken(counters: dict[str, int]) -> int:
+    """How many commands the plant took, valid or rejected (its diagnostics' counters)."""
+    return (counters.get("commands_valid", 0) + counters.get("rejected_length", 0)
+            + counters.get("rejected_nonfinite", 0))
+
+
 def misbehaviour(info: dict[str, Any]) -> list[str]:
     """What the controller did that a controller must not, in words (empty: nothing)."""
     c = info.get("plant_counters", {})
     out = []
-    commands = (c.get("commands_valid", 0) + c.get("rejected_length", 0)
-                + c.get("rejected_nonfinite", 0))
+    commands = commands_taken(c)
     if info.get("commands_seen", 0) == 0:
         out.append("sent no command at all (is it publishing motor_voltage in /trms?)")
     elif commands < c.get("samples", 0):

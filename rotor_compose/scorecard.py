@@ -28,7 +28,7 @@ import numpy as np
 from rotor_base.errors import ConfigError
 from rotor_base.resources import default_config
 from rotor_compose.graph_run import graph_env, recorder_proc, run_graph
-from rotor_compose.rig_user import misbehaviour, user_trms_graph
+from rotor_compose.rig_user import commands_taken, misbehaviour, user_trms_graph
 
 #: The rig's standard scenarios (config/trms_scenarios.yaml), in the table's order.
 SCENARIOS = ("pitch_disturbance", "yaw_disturbance", "start_offset", "from_rest")
@@ -70,8 +70,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 def figures(s: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
     """One table row's figures from a run's summary and run info."""
     c = info.get("plant_counters", {})
-    answered = (c.get("commands_valid", 0) + c.get("rejected_length", 0)
-                + c.get("rejected_nonfinite", 0))
+    answered = commands_taken(c)
     chatter = (s.get("chatter") or {}).get("hf_rms") or {"main": None, "tail": None}
     return {"settling_time": s["settling_time"],
             "rms_pitch": s["rms_error"]["pitch"], "rms_yaw": s["rms_error"]["yaw"],
