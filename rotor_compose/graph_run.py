@@ -26,11 +26,12 @@ from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
+from rotor_compose.hang_guard import HangGuard
 from rotor_compose.processes import stop, stop_all
 from rotor_plant.plant_params import PlantNodeParams
 
 if TYPE_CHECKING:
-    from rotor_compose.monitor_node import Monitor
+    from rotor_compose.monitor_node import Monitor, MonitorSession
 
 
 def ros_value(value: Any) -> str:
@@ -160,6 +161,9 @@ STALL_S = 30.0       # lock-step past its nominal time: no new sample for this l
 POLL_S = 0.02       # how often the run loop polls the processes [s]
 DRAIN_QUIET_S = 0.3  # after the plant's exit: no new sample for this long = all arrived
 DRAIN_MAX_S = 10.0   # ... and the monitor drains for at most this long [s]
+# Any one step of a run (a turn of its loops, stopping, closing) that takes longer is hung:
+# a turn spins at most 0.05 s; starved of CPU on a loaded machine, seconds, never minutes.
+STEP_BOUND_S = 120.0
 LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least this [s]
 GIVE_UP_WAITS = 3    # lock-step: samples that waited out lockstep_timeout before rig gives up
 
@@ -197,8 +201,21 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
     # The monitor's participant lives in this process: it must meet the graph as its
     # processes do (Fast DDS reads these when the process's first participant starts).
     os.environ.update({k: env[k] for k in TRANSPORT_KEYS if k in env})
-    session = MonitorSession(int(env.get("ROS_DOMAIN_ID", "0")), graph.namespace,
-                             graph.topics)
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    with HangGuard(lambda: procs) as guard:
+        guard.arm(STEP_BOUND_S, "starting the monitor")
+        session = MonitorSession(int(env.get("ROS_DOMAIN_ID", "0")), graph.namespace,
+                                 graph.topics)
+        try:
+            return _run(graph, mode, env, log, session, procs, guard)
+        finally:
+            guard.arm(STEP_BOUND_S, "closing the monitor")
+            session.close()
+
+
+def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: MonitorSession,
+         procs: dict[str, subprocess.Popen[bytes]], guard: HangGuard
+         ) -> tuple[np.ndarray, dict[str, Any]]:
     monitor = session.monitor
     # The plant starts only once the monitor (and any identifier) is matched too:
     # they must see sample 0.
@@ -225,7 +242,6 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                               f"{err.strerror}") from err
 
     t_start = time.monotonic()
-    procs: dict[str, subprocess.Popen[bytes]] = {}
     try:
         if graph.recorder is not None:
             waiters.append(graph.recorder.fqn)
@@ -240,6 +256,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         recorder = graph.recorder.fqn if graph.recorder is not None else None
         matched = time.monotonic() + 30.0
         while not monitor.all_matched(recorder) and time.monotonic() < matched:
+            guard.arm(STEP_BOUND_S, "waiting for the nodes to match")
             session.spin_once(0.05)
             if any(p.poll() is not None for p in procs.values()):
                 break
@@ -265,6 +282,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         # lock-step sample, polling after each cost the monitor a third of its CPU.
         polled = 0.0
         while True:
+            guard.arm(STEP_BOUND_S, "watching the run")
             session.spin_once(0.05)
             now = time.monotonic()
             if now - polled < POLL_S:
@@ -289,6 +307,7 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
         t_drain = quiet_since = time.monotonic()
         held = len(samples)
         while time.monotonic() - t_drain < DRAIN_MAX_S:
+            guard.arm(STEP_BOUND_S, "draining the last messages")
             session.spin_once(0.05)
             now = time.monotonic()
             if len(samples) != held:
@@ -297,11 +316,12 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
                     and last_word(plant_status(monitor))):
                 break
     finally:
-        # The recorder last: it records the others' last words.
+        # The recorder last: it records the others' last words. (Each stop is bounded:
+        # its wait, then SIGKILL and 5 s more.)
+        guard.arm(STEP_BOUND_S + 10.0 * len(procs) + 80.0, "stopping the nodes")
         codes = stop_all({k: p for k, p in procs.items() if k != "recorder"}, 5.0)
         if "recorder" in procs:
             codes["recorder"] = stop(procs["recorder"], 75.0)
-        session.close()
     final = plant_status(monitor)
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
             "timed_out": timed_out, "gave_up": gave_up, "commands_seen": monitor.commands,

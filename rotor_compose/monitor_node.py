@@ -124,6 +124,12 @@ class MonitorSession:
         self.executor.spin_once(timeout_sec=timeout)
 
     def close(self) -> None:
-        """Destroy the monitor and shut the context down."""
+        """Stop the executor, destroy the monitor and shut the context down.
+
+        In that order (rclpy's own): the executor first takes its message callbacks off
+        the monitor's subscriptions, which Fast DDS's threads call into, before they are
+        destroyed.
+        """
+        self.executor.shutdown(timeout_sec=5.0)
         self.monitor.destroy_node()
         rclpy.shutdown(context=self.context)

@@ -199,7 +199,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rig``."""
     ap = argparse.ArgumentParser(prog="rig", description=__doc__.split("\n\n")[0],
                                  epilog="The figures, their names and definitions: "
-                                 "docs/figures.md.")
+                                 "docs/figures.md. Exit codes: 0 the run as asked; 1 it "
+                                 "failed (a node's exit code, no closed-loop samples, a "
+                                 "controller that stopped answering); 2 bad input; 3 the "
+                                 "bag lacks samples the plant sent; 5 rig itself hung (a "
+                                 "step outlived its bound: where each thread was, on "
+                                 "stderr); 130 interrupted.")
     add_run_arguments(ap)
     ap.add_argument("--mode", choices=["realtime", "lockstep"],
                     help="plant time mode (default realtime; --scorecard: lockstep)")
