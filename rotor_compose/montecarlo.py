@@ -1,13 +1,17 @@
 """Monte Carlo runs of a closed loop: parameters drawn per run, figures per run, statistics.
 
     rotor_sim trms --runs 1000 [--jobs 2] [--dask [ADDRESS]] [--distributions F]
+    rotor_sim trms --runs 100 --controller my_pkg.my_law:MyController
 
 A run is defined by :class:`RunSpec` (plain data: the parameter files' flat
 mappings, the drawn overrides, the scenario, the seed) and computed by
 :func:`run_one`, a pure function of it. The local runner maps it over a
 process pool; the Dask runner hands the same specs to a distributed
 scheduler (a local cluster by default, or the one at ADDRESS); same specs,
-same results.
+same results. A user's controller is named in the spec (``law``, its ``module:Class``),
+so each worker imports and builds it anew for each run: no state of one run reaches
+the next, and run i is what ``rotor_sim trms --controller ... --seed SEED+i`` gives on
+run i's drawn plant (Dask's workers must be able to import the module).
 
 Distributions (config/trms_montecarlo.yaml) name plant parameters::
 
@@ -50,6 +54,7 @@ class RunSpec:
     controller: Mapping[str, Any]
     scenario: Scenario
     overrides: Mapping[str, float]
+    law: str = ""          # a user's controller (module:Class) instead of TSMC
 
 
 def load_distributions(path: str | Path) -> dict[str, tuple[str, Any]]:
@@ -103,29 +108,53 @@ def draw(distributions: Mapping[str, tuple[str, Any]], nominal: Mapping[str, Any
 
 
 def make_specs(n: int, seed: int, plant: Mapping[str, Any], controller: Mapping[str, Any],
-               scenario: Scenario, distributions: Mapping[str, tuple[str, Any]]
-               ) -> list[RunSpec]:
-    """The specs of ``n`` runs: run ``i`` has sensor seed ``seed + i`` and its own draws."""
+               scenario: Scenario, distributions: Mapping[str, tuple[str, Any]],
+               law: str = "") -> list[RunSpec]:
+    """The specs of ``n`` runs: run ``i`` has sensor seed ``seed + i`` and its own draws.
+
+    ``law``: a user's controller (``module:Class``) instead of TSMC (whose parameters,
+    ``controller``, it then leaves unused).
+    """
     nominal = {**plant, **scenario.plant}
     return [RunSpec(i, seed + i, plant, controller, scenario,
-                    draw(distributions, nominal, np.random.default_rng([seed, i])))
+                    draw(distributions, nominal, np.random.default_rng([seed, i])), law)
             for i in range(n)]
 
 
-def run_one(spec: RunSpec) -> dict[str, Any]:
-    """One TRMS run's figures (a pure function of the spec)."""
-    from rotor_compose.trms_loop import run_closed_loop, setup_run, summarize
+#: The counts of what the plant did with a user's controller's commands, per run.
+LAW_COUNTERS = ("clamped_commands", "rejected_length", "rejected_nonfinite",
+                "watchdog_trips", "unanswered_samples")
 
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """One TRMS run's figures (a pure function of the spec).
+
+    Raises
+    ------
+    ConfigError
+        The spec's ``law`` does not load or build.
+    rotor_base.protocols.ControllerOutputError
+        Its answer is not a command.
+    """
     t0 = time.perf_counter()
     scenario = dataclasses.replace(spec.scenario, plant={**spec.scenario.plant,
                                                          **spec.overrides})
-    setup = setup_run(spec.plant, spec.controller, scenario, spec.seed)
-    s = summarize(setup, run_closed_loop(setup))
+    if spec.law:
+        from rotor_compose.any_controller import load_controller, simulate
+
+        s = simulate(load_controller(spec.law), "trms", scenario, spec.seed,
+                     spec.plant).summary
+        counters = {k: s[k] for k in LAW_COUNTERS}
+    else:
+        from rotor_compose.trms_loop import run_closed_loop, setup_run, summarize
+
+        setup = setup_run(spec.plant, spec.controller, scenario, spec.seed)
+        s, counters = summarize(setup, run_closed_loop(setup)), {}
     return {"run": spec.index, "seed": spec.seed, **spec.overrides,
             "settling_time": s["settling_time"],
             "peak_pitch": s["peak_error"]["pitch"], "peak_yaw": s["peak_error"]["yaw"],
             "rms_pitch": s["rms_error"]["pitch"], "rms_yaw": s["rms_error"]["yaw"],
-            "saturation_fraction": s["saturation_fraction"],
+            "saturation_fraction": s["saturation_fraction"], **counters,
             "wall_time": time.perf_counter() - t0}
 
 

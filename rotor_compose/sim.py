@@ -27,6 +27,7 @@ import numpy as np
 
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
+from rotor_base.protocols import ControllerOutputError
 from rotor_base.resources import default_config
 from rotor_base.vocabulary import format_figures
 from rotor_compose import heli_loop, trms_loop
@@ -93,7 +94,7 @@ def _run_trms(args: argparse.Namespace, scenario: Scenario) -> None:
 
 
 def _run_any(args: argparse.Namespace, scenario: Scenario) -> None:
-    from rotor_compose.any_controller import ControllerOutputError, load_controller, simulate
+    from rotor_compose.any_controller import load_controller, simulate
 
     factory = load_controller(args.controller)
     t0 = time.perf_counter()
@@ -143,17 +144,25 @@ def _run_montecarlo(args: argparse.Namespace, scenario: Scenario) -> None:
     from rotor_compose import montecarlo as mc
 
     dist = mc.load_distributions(args.distributions or default_config("trms_montecarlo.yaml"))
+    if args.controller:     # refused here, once, not in every worker
+        from rotor_compose.any_controller import load_controller
+
+        load_controller(args.controller)
     specs = mc.make_specs(
         args.runs, args.seed,
         load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
         load_ros_params(args.controller_params or default_config("tsmc.yaml"), "tsmc_node"),
-        scenario, dist)
+        scenario, dist, args.controller or "")
     jobs = args.jobs or os.cpu_count() or 1
     t0 = time.perf_counter()
     with mc.progress_bar(len(specs), f"rotor_sim: {args.runs} runs",
                          True if args.progress else None) as progress:
-        rows = (mc.run_dask(specs, args.dask or None, jobs, progress) if args.dask is not None
-                else mc.run_local(specs, jobs, progress))
+        try:
+            rows = (mc.run_dask(specs, args.dask or None, jobs, progress)
+                    if args.dask is not None else mc.run_local(specs, jobs, progress))
+        except ControllerOutputError as err:
+            sys.stderr.write(f"rotor_sim: {args.controller}: {err}\n")
+            sys.exit(1)
     wall = time.perf_counter() - t0
     stats = mc.statistics(rows)
     if args.csv:
@@ -164,12 +173,23 @@ def _run_montecarlo(args: argparse.Namespace, scenario: Scenario) -> None:
         sys.stderr.write(f"rotor_sim: wrote {args.plot} (histograms of the figures)\n")
     engine = "dask" if args.dask is not None else f"{jobs} processes"
     summary = {"scenario": scenario.name, "runs": args.runs, "seed": args.seed,
+               "controller": args.controller or "tsmc_node",
                "distributions": {k: list(v) for k, v in dist.items()}, "engine": engine,
                "wall_time": wall, "simulated_time": args.runs * scenario.duration,
                "statistics": stats}
-    emit_run(args, summary, None, (), lambda: mc.format_statistics(
-        f"rotor_sim trms --runs {args.runs}, scenario {scenario.name} ({scenario.duration:g} s"
-        f" each), {engine}, {wall:.1f} s wall", stats, args.runs))
+    if args.controller:
+        summary["plant_counts"] = {k: int(sum(r[k] for r in rows)) for k in mc.LAW_COUNTERS}
+    who = f" --controller {args.controller}" if args.controller else ""
+    counts = summary.get("plant_counts", {})
+
+    def text() -> str:
+        table = mc.format_statistics(
+            f"rotor_sim trms{who} --runs {args.runs}, scenario {scenario.name} "
+            f"({scenario.duration:g} s each), {engine}, {wall:.1f} s wall", stats, args.runs)
+        return table + ("\nplant, over all runs: " + ", ".join(
+            f"{k} {v}" for k, v in counts.items()) if counts else "")
+
+    emit_run(args, summary, None, (), text)
 
 
 def emit_run(args: argparse.Namespace, summary: dict[str, Any], run: np.ndarray | None,
@@ -195,7 +215,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--controller", metavar="MODULE:CLASS", help="trms: run your controller "
                     "instead of TSMC (a class built from a ControllerContext, with "
                     "command_for(sample); docs/controllers.md); the figures are computed "
-                    "from the contract's signals alone")
+                    "from the contract's signals alone; with --runs, each run builds it "
+                    "anew")
     ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
                     "the three schemes, print the comparison table")
     ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file (with "
@@ -221,9 +242,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.rig == "trms" and (args.compare or args.adaptation != "none"
                                or args.identifier_params):
         ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
-    if args.controller and (args.rig != "trms" or args.runs is not None
-                            or args.controller_params):
-        ap.error("--controller runs one trms run (not with --runs or --controller-params)")
+    if args.controller and (args.rig != "trms" or args.controller_params):
+        ap.error("--controller is for trms, and its parameters are its own (not "
+                 "--controller-params, which are tsmc_node's)")
     if args.compare and args.csv:
         ap.error("--csv writes one run; it does not combine with --compare")
     try:

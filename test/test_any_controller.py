@@ -18,6 +18,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import Sample
+from rotor_compose import montecarlo as mc
 from rotor_compose import trms_loop
 from rotor_compose.any_controller import (
     TRMS_COLUMNS,
@@ -220,3 +221,55 @@ def test_a_class_that_builds_no_controller_is_refused_in_one_line(spec, why) -> 
 
 def _no_law(ctx: ControllerContext) -> str:
     return "a law"
+
+
+def _monte_carlo(tmp_path, name: str, *args: str) -> list[dict[str, str]]:
+    import csv
+
+    out = tmp_path / f"{name}.csv"
+    res = run_module("rotor_compose.sim", "trms", "--runs", "3", "--jobs", "1", "--seed", "4",
+                     "--duration", "4", "--csv", str(out), "--json", *args)
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["controller"] == (args[1] if args else "tsmc_node")
+    with out.open(encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+FIGURE_COLUMNS = ("settling_time", "peak_pitch", "peak_yaw", "rms_pitch", "rms_yaw",
+                  "saturation_fraction")
+
+
+def test_monte_carlo_of_a_users_controller_runs_on_the_same_drawn_plants(tmp_path) -> None:
+    """``--runs N --controller``: the same draws as TSMC's Monte Carlo (our TSMC through the
+    user's door gives TSMC's figures run by run, to the digit), and run i is the single run
+    of seed SEED + i on run i's drawn plant."""
+    ours = _monte_carlo(tmp_path, "tsmc")
+    theirs = _monte_carlo(tmp_path, "door", "--controller", "test_any_controller:Tsmc")
+    for a, b in zip(ours, theirs, strict=True):
+        assert {k: a[k] for k in a if k != "wall_time"} == \
+            {k: b[k] for k in a if k != "wall_time"}
+        assert {b[k] for k in mc.LAW_COUNTERS} == {"0"}
+    # The draws reach the user's plant: the runs differ.
+    assert len({r["peak_pitch"] for r in theirs}) == 3
+    # No draw (a zero spread): run i is rotor_sim --controller --seed 4+i.
+    zero = tmp_path / "zero.yaml"
+    zero.write_text("model.k_fv: {uniform_rel: 0.0}\n", encoding="utf-8")
+    runs = _monte_carlo(tmp_path, "zero", "--controller", "examples.trms_lqr:TrmsLqr",
+                        "--distributions", str(zero))
+    sc = scenario_for("trms", None, 4.0)
+    for i, row in enumerate(runs):
+        s = simulate(load_controller("examples.trms_lqr:TrmsLqr"), "trms", sc, 4 + i).summary
+        assert float(row["peak_pitch"]) == s["peak_error"]["pitch"]
+        assert float(row["rms_yaw"]) == s["rms_error"]["yaw"]
+        assert float(row["saturation_fraction"]) == s["saturation_fraction"]
+
+
+@pytest.mark.parametrize(("args", "why"), [
+    (("--controller", "not_a_module_here:X"), "module 'not_a_module_here' does not import"),
+    (("--controller", "test_any_controller:Tsmc", "--controller-params",
+      str(CONFIG / "tsmc.yaml")), "not --controller-params"),
+])
+def test_monte_carlo_refuses_a_bad_controller_in_one_line(args, why) -> None:
+    res = run_module("rotor_compose.sim", "trms", "--runs", "2", "--jobs", "1", *args)
+    assert res.returncode == 2
+    assert why in res.stderr
