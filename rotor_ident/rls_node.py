@@ -35,7 +35,7 @@ from rotor_base.stamps import msg_ns, split_ns, stamp_seconds
 from rotor_ident.identifier import HeliIdentifier, IdentParams
 from rotor_ident.pairing import InputPairing, PairedSample
 from rotor_ros.links import Link, LinkGate
-from rotor_ros.messages import joint_state
+from rotor_ros.messages import joint_state, pick
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
 from rotor_ros.runner import run_node
@@ -43,13 +43,6 @@ from rotor_ros.runner import run_node
 # Samples waiting for the controller's answer before falling back to motor_voltage
 # (0.1 s at 500 Hz: the controller has stopped or lost messages).
 _MAX_PENDING = 50
-
-
-def _pick(msg: JointState, names: Sequence[str]) -> list[float] | None:
-    try:
-        return [float(msg.position[list(msg.name).index(n)]) for n in names]
-    except (ValueError, IndexError):
-        return None
 
 
 @dataclass(frozen=True)
@@ -113,14 +106,14 @@ class RlsNode(Node):
         self.pairing.command(float(msg.data[0]), float(msg.data[1]))
 
     def _on_state(self, msg: JointState) -> None:
-        v = _pick(msg, ("e1", "e2", "voltage_front", "voltage_back"))
+        v = pick(msg, ("e1", "e2", "voltage_front", "voltage_back"))
         if v is None:
             self.bad_messages += 1
             return
         self._observe(self.pairing.state(msg_ns(msg.header.stamp), *v))
 
     def _on_encoders(self, msg: JointState) -> None:
-        angles = _pick(msg, contract.HELI3DOF.encoder_joints)
+        angles = pick(msg, contract.HELI3DOF.encoder_joints)
         if angles is None:
             self.bad_messages += 1
             return

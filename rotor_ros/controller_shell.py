@@ -10,10 +10,13 @@ for itself before it became the shell's first user:
 - stamp pairing: one sample is the ``encoders`` message and, for a rig with tachometers,
   the ``tachometers`` message of the same stamp (an encoder sample whose tachometer sample
   never came runs with the last tachometer reading, counted ``unpaired_samples``);
-- one answer per sample, published on ``motor_voltage``;
+- one answer per sample, published on ``motor_voltage``, in the order of the samples; a
+  law that must wait for something before its next answer (``mfc_node`` for the
+  identifier's estimate in lock-step) holds the samples until :meth:`ready`;
 - the stale-sample rule (``max_sample_age``: a backlog after a freeze is not answered);
 - lock-step joining: the samples are taken only once ``motor_voltage`` reaches the plant
-  (:class:`rotor_ros.links.LinkGate`), so that the plant has the first answer;
+  (:class:`rotor_ros.links.LinkGate`; a law adds its own links), so that the plant has the
+  first answer;
 - diagnostics (``<node>: controller``), ``SCHED_FIFO`` (``realtime_priority``), and the
   clean exits of :func:`rotor_ros.runner.run_node`.
 """
@@ -21,6 +24,7 @@ for itself before it became the shell's first user:
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
@@ -37,18 +41,9 @@ from rotor_base.staleness import SampleAgeParams, is_stale
 from rotor_base.stamps import msg_ns, msg_seconds
 from rotor_ros.diagnostics import controller_diagnostics
 from rotor_ros.links import PLANT_LINK, Link, LinkGate, PlantLinkParams
+from rotor_ros.messages import pick
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
-
-
-def pick(msg: JointState, names: Sequence[str], field: str) -> list[float] | None:
-    """``msg``'s ``field`` values of the joints ``names``, in that order (None: a joint is
-    missing or the field is short)."""
-    values = getattr(msg, field)
-    try:
-        return [float(values[list(msg.name).index(n)]) for n in names]
-    except (ValueError, IndexError):
-        return None
 
 
 class ControllerShell(Node):
@@ -82,6 +77,9 @@ class ControllerShell(Node):
                        "unpaired_samples": 0, "stale_samples": 0, "unanswered_samples": 0}
         self._enc: JointState | None = None
         self._tach: JointState | None = None
+        # Samples waiting for ready(), oldest first, and since when the oldest waits.
+        self.held: deque[tuple[JointState, JointState | None]] = deque()
+        self.held_since: float | None = None
         qos = contract_qos()
         pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
         self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
@@ -90,8 +88,8 @@ class ControllerShell(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
         # The plant must have our answers from the first one on (rotor_ros.links): take
         # the samples (which the plant waits for) only once motor_voltage reaches it.
-        self.gate = LinkGate(self, [Link(self.pub_cmd, PLANT_LINK, patient=True)],
-                             link.plant_link_timeout, lambda: self._subscribe_samples(qos))
+        self.gate = LinkGate(self, self.join_links(), self.join_timeout(link),
+                             lambda: self._subscribe_samples(qos))
         self.create_timer(0.5, self._publish_diagnostics)
         self.last_status = "safe"
         self.last_sample: float | None = None
@@ -113,6 +111,26 @@ class ControllerShell(Node):
         """Publish what the law adds to its answer to ``enc`` (a state topic stamped
         with the sample); nothing by default."""
 
+    def join_links(self) -> list[Link]:
+        """What must be matched before the node takes the samples: ``motor_voltage``
+        with the plant; a law adds the links its answers depend on."""
+        return [Link(self.pub_cmd, PLANT_LINK, patient=True)]
+
+    def join_timeout(self, link: PlantLinkParams) -> float:
+        """How long [s] to wait for :meth:`join_links` before taking the samples anyway."""
+        return link.plant_link_timeout
+
+    def ready(self) -> bool:
+        """Whether the oldest held sample may be answered now (always, by default)."""
+        return True
+
+    def before_law(self, stamp_ns: int) -> None:
+        """Called before the law answers the sample stamped ``stamp_ns`` [ns]."""
+
+    def extra_diagnostics(self) -> dict[str, str]:
+        """Key-values the law adds to the node's diagnostics."""
+        return {}
+
     # ------------------------------------------------------------------------ samples
     def _subscribe_samples(self, qos: QoSProfile) -> None:
         self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
@@ -122,13 +140,13 @@ class ControllerShell(Node):
 
     def _on_encoders(self, msg: JointState) -> None:
         if not self.rig.tacho_joints:
-            self._run(msg, None)
+            self._take(msg, None)
             return
         if self._enc is not None:
             # The tachometer sample of the pending encoder sample never came:
             # run on the pending one with the last tachometer reading.
             self.counts["unpaired_samples"] += 1
-            self._run(self._enc, self._tach)
+            self._take(self._enc, self._tach)
         self._enc = msg
         self._try_pair()
 
@@ -140,14 +158,40 @@ class ControllerShell(Node):
         if self._enc is not None and self._tach is not None and \
                 self._enc.header.stamp == self._tach.header.stamp:
             enc, self._enc = self._enc, None
-            self._run(enc, self._tach)
+            self._take(enc, self._tach)
+
+    def _take(self, enc: JointState, tach: JointState | None) -> None:
+        self.held.append((enc, tach))
+        self.drain()
+
+    def drain(self) -> None:
+        """Answer the held samples, oldest first, while :meth:`ready` (call it when what
+        the law waited for has come)."""
+        answered = False
+        while self.held and self.ready():
+            self._run(*self.held.popleft())
+            answered = True
+        if not self.held:
+            self.held_since = None
+        elif answered or self.held_since is None:
+            self.held_since = time.monotonic()
+
+    def answer_next(self) -> None:
+        """Answer the oldest held sample now, ready or not (a law that gave up waiting),
+        then the rest while ready."""
+        if self.held:
+            self.held_since = None
+            self._run(*self.held.popleft())
+            self.drain()
 
     def _run(self, enc: JointState, tach: JointState | None) -> None:
-        if is_stale(msg_ns(enc.header.stamp), time.time_ns(), self.age):
+        ns = msg_ns(enc.header.stamp)
+        if is_stale(ns, time.time_ns(), self.age):
             # A backlog after a freeze: answering it would drive the rig on the past.
             self.counts["stale_samples"] += 1
             self.last_status = "stale"
             return
+        self.before_law(ns)
         angles = pick(enc, self.rig.encoder_joints, "position")
         speeds: list[float] | None = []
         if self.rig.tacho_joints:
@@ -190,6 +234,7 @@ class ControllerShell(Node):
         values.update(status=self.last_status, scheduling=self.scheduling)
         if not self.gate.joined:
             values["waiting_for"] = self.gate.waiting_for
+        values.update(self.extra_diagnostics())
         listens = (contract.TOPIC_ENCODERS,
                    *((contract.TOPIC_TACHOMETERS,) if self.rig.tacho_joints else ()))
         self.pub_diag.publish(controller_diagnostics(

@@ -14,3 +14,13 @@ def joint_state(names: Sequence[str], stamp: TimeMsg, position: Sequence[float] 
     msg = JointState(name=list(names), position=list(position), velocity=list(velocity))
     msg.header.stamp = stamp
     return msg
+
+
+def pick(msg: JointState, names: Sequence[str], field: str = "position") -> list[float] | None:
+    """``msg``'s ``field`` values (``position``, ``velocity``, ``effort``) of the joints
+    ``names``, in that order; None when a joint is missing or the field is short."""
+    values = getattr(msg, field)
+    try:
+        return [float(values[list(msg.name).index(n)]) for n in names]
+    except (ValueError, IndexError):
+        return None

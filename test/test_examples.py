@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 from conftest import ROOT
 
 from rotor_compose.analysis import load_trms_params
@@ -43,9 +44,19 @@ def test_the_lqr_design_is_stable_and_its_file_has_not_drifted() -> None:
     d = design_lqr(params)
     assert d.K.shape == (2, 8)
     assert np.all(d.closed_loop.real < 0)
-    with open(ROOT / "examples" / "trms_lqr.yaml", encoding="utf-8") as f:
-        assert f.read() == lqr_config(params), (
-            "regenerate: rotor_analysis trms --lqr-config > examples/trms_lqr.yaml")
+    text = (ROOT / "examples" / "trms_lqr.yaml").read_text(encoding="utf-8")
+    fresh = lqr_config(params)
+    why = "regenerate: rotor_analysis trms --lqr-config > examples/trms_lqr.yaml"
+    # The comments (weights, eigenvalues to 3 decimals) to the letter; the gains to 1e-9:
+    # another CPU's BLAS rounds the last digits of the Riccati solution differently
+    # (seen: 1e-13 relative), which is no drift of the design.
+    assert [ln for ln in text.splitlines() if ln.startswith("#")] == \
+        [ln for ln in fresh.splitlines() if ln.startswith("#")], why
+    stored, now = yaml.safe_load(text), yaml.safe_load(fresh)
+    assert stored.keys() == now.keys(), why
+    for key in stored:
+        np.testing.assert_allclose(stored[key], now[key], rtol=1e-9, atol=1e-12,
+                                   err_msg=f"{key}: {why}")
 
 
 @pytest.mark.parametrize("scenario", ["pitch_disturbance", "yaw_disturbance", "start_offset",

@@ -12,33 +12,30 @@ config. With ``wait_for_estimates`` (lock-step, set by ``rig --mode lockstep``) 
 answers sample k+1 only after the identifier's message on sample k, as ``rotor_sim``
 orders them: adaptive lock-step runs are then deterministic. It then subscribes the
 samples only once its ``mfc_state`` reaches the identifier (:mod:`rotor_ros.links`).
+
+A user of the controller kit (:class:`rotor_ros.controller_shell.ControllerShell`), as
+``tsmc_node`` is: the shell takes the samples, holds them while the law waits for an
+estimate (:meth:`MfcNode.ready`), answers each once and owns the node's plumbing; this
+module adds the law, its state topic and the estimates.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections import deque
 from collections.abc import Sequence
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
-from rotor_base.protocols import Sample
-from rotor_base.rt_sched import SchedParams, apply_realtime_priority
-from rotor_base.staleness import SampleAgeParams, is_stale
-from rotor_base.stamps import msg_ns, stamp_seconds
+from rotor_base.stamps import msg_ns
 from rotor_control.mfc.controller import MfcController, MfcOutput, MfcParams
 from rotor_control.mfc.estimates import EstimateInbox, MfcNodeParams
-from rotor_ros.diagnostics import controller_diagnostics
-from rotor_ros.links import PLANT_LINK, Link, LinkGate, PlantLinkParams
-from rotor_ros.messages import joint_state
-from rotor_ros.params import declare_and_load
+from rotor_ros.controller_shell import ControllerShell
+from rotor_ros.links import Link, PlantLinkParams
+from rotor_ros.messages import joint_state, pick
 from rotor_ros.qos import contract_qos
 from rotor_ros.runner import run_node
 
@@ -47,14 +44,6 @@ _NAN = float("nan")
 
 def _stamp_ns(msg: JointState) -> int:
     return msg_ns(msg.header.stamp)
-
-
-def pick(msg: JointState, names: Sequence[str]) -> list[float] | None:
-    """``position`` values of ``names`` in a JointState, or None if any is missing."""
-    try:
-        return [float(msg.position[list(msg.name).index(n)]) for n in names]
-    except (ValueError, IndexError):
-        return None
 
 
 def state_values(out: MfcOutput, model_updates: int) -> list[float]:
@@ -67,58 +56,80 @@ def state_values(out: MfcOutput, model_updates: int) -> list[float]:
             contract.STATUS_CODES[out.status], float(model_updates)]
 
 
-class MfcNode(Node):
-    """Thin node around :class:`MfcController`."""
+class MfcNode(ControllerShell):
+    """The kit's shell around :class:`MfcController`, with ``mfc_state`` and, with
+    adaptation, the identifier's estimates."""
 
     def __init__(self) -> None:
-        c = contract.HELI3DOF
-        super().__init__("mfc_node", namespace=c.namespace,
-                         automatically_declare_parameters_from_overrides=True)
-        self.node_params, self.params, sched, self.age, link = declare_and_load(
-            self, [(MfcNodeParams, ""), (MfcParams, ""), (SchedParams, ""),
-                   (SampleAgeParams, ""), (PlantLinkParams, "")])
-        self.ctrl = MfcController(self.params)
-        self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
-                       "guarded_samples": 0, "estimates_used": 0, "estimates_rejected": 0,
-                       "stale_samples": 0, "estimate_waits_timed_out": 0}
-        qos = contract_qos()
-        pub_qos = contract_qos(contract.PUBLISHER_DEPTH)
-        self.pub_cmd = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
-                                             pub_qos)
-        self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, pub_qos)
-        self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        super().__init__("mfc_node", contract.HELI3DOF, [(MfcNodeParams, ""), (MfcParams, "")],
+                         hardware_id="mfc")
+        self.counts.update(guarded_samples=0, estimates_used=0, estimates_rejected=0,
+                           estimate_waits_timed_out=0)
         if self.node_params.adaptation:
             self.create_subscription(JointState, contract.TOPIC_RLS_ESTIMATES,
                                      self._on_estimates, contract_qos(depth=100))
-        self.inbox = EstimateInbox(self.node_params.adaptation
-                                   and self.node_params.wait_for_estimates)
-        # Samples held in lock-step until the identifier has spoken, and since when.
-        self.held: deque[JointState] = deque()
-        self.held_since: float | None = None
-        # The plant must have our answers from the first one on, and with
-        # wait_for_estimates the identifier too, or its verdicts stall (rotor_ros.links):
-        # join the run (subscribe the samples, which the plant waits for) only once
-        # motor_voltage reaches the plant and mfc_state the identifier.
-        links = [Link(self.pub_cmd, PLANT_LINK, patient=True)]
         if self.inbox.wait:
             self.create_timer(0.05, self._check_wait)
+        self.get_logger().info(f"model-following controller, adaptation "
+                               f"{'on' if self.node_params.adaptation else 'off'}")
+
+    # ------------------------------------------------------------ the shell's hooks
+    def make_law(self, node_params: MfcNodeParams,  # type: ignore[override]
+                 params: MfcParams) -> MfcController:
+        """The model-following law, and the inbox of the identifier's estimates."""
+        self.node_params, self.params = node_params, params
+        self.ctrl = MfcController(params)
+        self.inbox = EstimateInbox(node_params.adaptation and node_params.wait_for_estimates)
+        return self.ctrl
+
+    def make_publishers(self, qos: QoSProfile) -> None:
+        """``mfc_state``."""
+        self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, qos)
+
+    def join_links(self) -> list[Link]:
+        """With ``wait_for_estimates`` the identifier must hear ``mfc_state`` too, or its
+        verdicts stall (rotor_ros.links)."""
+        links = super().join_links()
+        if self.inbox.wait:
             links.append(Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES))
-        self.gate = LinkGate(self, links,
-                             max(link.plant_link_timeout, self.node_params.estimate_wait_timeout)
-                             if self.inbox.wait else link.plant_link_timeout,
-                             lambda: self._subscribe_samples(qos))
-        self.create_timer(0.5, self._publish_diagnostics)
-        self.last_status = "safe"
-        self.last_sample: float | None = None
-        self.scheduling = apply_realtime_priority(sched.realtime_priority, self.get_logger())
-        self.get_logger().info(
-            f"model-following controller up (adaptation "
-            f"{'on' if self.node_params.adaptation else 'off'}), waiting for samples on "
-            f"{self.resolve_topic_name(contract.TOPIC_ENCODERS)}")
+        return links
 
-    def _subscribe_samples(self, qos: QoSProfile) -> None:
-        self.create_subscription(JointState, contract.TOPIC_ENCODERS, self._on_encoders, qos)
+    def join_timeout(self, link: PlantLinkParams) -> float:
+        """Waiting for the identifier too: at least ``estimate_wait_timeout``."""
+        own = link.plant_link_timeout
+        return max(own, self.node_params.estimate_wait_timeout) if self.inbox.wait else own
 
+    def ready(self) -> bool:
+        """In lock-step with adaptation: only once the identifier spoke on the last sample
+        answered (as rotor_sim orders them)."""
+        return self.inbox.ready()
+
+    def before_law(self, stamp_ns: int) -> None:
+        """The estimate due at this sample (the first sample stamped after it)."""
+        values = self.inbox.due(stamp_ns)
+        if values is None:
+            return
+        try:
+            self.ctrl.set_model(values)
+            self.counts["estimates_used"] += 1
+        except ConfigError as err:
+            self.counts["estimates_rejected"] += 1
+            self.get_logger().warning(f"estimates not used: {err}", throttle_duration_sec=5.0)
+
+    def publish_extra(self, enc: JointState, out: MfcOutput) -> None:
+        """``mfc_state`` stamped with the sample; the inbox told it was answered."""
+        law = out.law
+        self.counts["guarded_samples"] += bool(out.status == "ok" and law is not None
+                                               and (law.cos_guard or law.thrust_guard))
+        self.inbox.answered(_stamp_ns(enc))
+        self.pub_state.publish(joint_state(contract.MFC_STATE_NAMES, enc.header.stamp,
+                                           position=state_values(out, self.ctrl.model_updates)))
+
+    def extra_diagnostics(self) -> dict[str, str]:
+        """The model in use, p1..p13."""
+        return {f"p{i + 1}": repr(v) for i, v in enumerate(self.ctrl.p)}
+
+    # ------------------------------------------------------------------ estimates
     def _on_estimates(self, msg: JointState) -> None:
         # Applied at the first sample stamped after the estimate, as rotor_sim does,
         # whatever the order in which the two topics arrive.
@@ -130,32 +141,7 @@ class MfcNode(Node):
             return
         count = pick(msg, ("updates",))
         self.inbox.offer(_stamp_ns(msg), tuple(values), None if count is None else count[0])
-        self._drain()
-
-    def _apply_estimate(self, sample_ns: int) -> None:
-        values = self.inbox.due(sample_ns)
-        if values is None:
-            return
-        try:
-            self.ctrl.set_model(values)
-            self.counts["estimates_used"] += 1
-        except ConfigError as err:
-            self.counts["estimates_rejected"] += 1
-            self.get_logger().warning(f"estimates not used: {err}", throttle_duration_sec=5.0)
-
-    def _on_encoders(self, msg: JointState) -> None:
-        self.held.append(msg)
-        self._drain()
-
-    def _drain(self) -> None:
-        answered = False
-        while self.held and self.inbox.ready():
-            self._answer(self.held.popleft())
-            answered = True
-        if not self.held:
-            self.held_since = None
-        elif answered or self.held_since is None:
-            self.held_since = time.monotonic()
+        self.drain()
 
     def _check_wait(self) -> None:
         # The identifier died or lags beyond reason: answer rather than hold the rig.
@@ -166,44 +152,7 @@ class MfcNode(Node):
                 f"no rls_estimates for the last sample within "
                 f"{self.node_params.estimate_wait_timeout:g} s: answering without them "
                 "(the run is no longer deterministic)", throttle_duration_sec=5.0)
-            self.held_since = None
-            self._answer(self.held.popleft())
-            self._drain()
-
-    def _answer(self, msg: JointState) -> None:
-        angles = pick(msg, contract.HELI3DOF.encoder_joints)
-        ns = _stamp_ns(msg)
-        if is_stale(ns, time.time_ns(), self.age):
-            # A backlog after a freeze: answering it would drive the rig on the past.
-            self.counts["stale_samples"] += 1
-            self.last_status = "stale"
-            return
-        self._apply_estimate(ns)
-        t = stamp_seconds(ns)
-        out = (self.ctrl.bad_sample(t) if angles is None
-               else self.ctrl.command_for(Sample(t, tuple(angles))))
-        self.counts["samples"] += 1
-        self.last_sample = time.monotonic()
-        self.counts["bad_samples"] += out.status != "ok"
-        self.counts["saturated_samples"] += out.saturated
-        law = out.law
-        self.counts["guarded_samples"] += bool(out.status == "ok" and law is not None
-                                               and (law.cos_guard or law.thrust_guard))
-        self.last_status = out.status
-        self.inbox.answered(ns)
-        self.pub_cmd.publish(Float64MultiArray(data=list(out.voltage)))
-        self.pub_state.publish(joint_state(contract.MFC_STATE_NAMES, msg.header.stamp,
-                                           position=state_values(out, self.ctrl.model_updates)))
-
-    def _publish_diagnostics(self) -> None:
-        values = {k: str(v) for k, v in self.counts.items()}
-        values.update(status=self.last_status, scheduling=self.scheduling)
-        if not self.gate.joined:
-            values["waiting_for"] = self.gate.waiting_for
-        values.update({f"p{i + 1}": repr(v) for i, v in enumerate(self.ctrl.p)})
-        self.pub_diag.publish(controller_diagnostics(self, "mfc", self.last_sample,
-                                                     self.last_status, values,
-                                                     listens=(contract.TOPIC_ENCODERS,)))
+            self.answer_next()
 
 
 def main(args: Sequence[str] | None = None) -> None:
