@@ -59,7 +59,8 @@ def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
     rmw_fastrtps puts in Fast DDS's shared-memory transport whatever the profile says, and
     that transport can leave a process restarted after a SIGKILL matched but deaf
     (eProsima/Fast-DDS#5053). Another range (SUBNET, to reach a rig on another computer)
-    keeps the fast-discovery profile without transports of its own.
+    keeps the fast-discovery profile without transports of its own. ``PYTHONFAULTHANDLER``
+    is on, so that a node aborted because it did not exit in time says where it hung.
 
     Parameters
     ----------
@@ -73,6 +74,9 @@ def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
     """
     env = dict(os.environ if base is None else base)
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    # A node that does not exit when asked is aborted before it is killed: with this,
+    # a Python node says where each thread was (rotor_compose.processes.stop).
+    env.setdefault("PYTHONFAULTHANDLER", "1")
     if env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     elif env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
@@ -317,8 +321,8 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
                 break
     finally:
         # The recorder last: it records the others' last words. (Each stop is bounded:
-        # its wait, then SIGKILL and 5 s more.)
-        guard.arm(STEP_BOUND_S + 10.0 * len(procs) + 80.0, "stopping the nodes")
+        # its wait, SIGABRT and 2 s, then SIGKILL and 5 s more.)
+        guard.arm(STEP_BOUND_S + 12.0 * len(procs) + 82.0, "stopping the nodes")
         codes = stop_all({k: p for k, p in procs.items() if k != "recorder"}, 5.0)
         if "recorder" in procs:
             codes["recorder"] = stop(procs["recorder"], 75.0)

@@ -79,8 +79,9 @@ def record(run: PaperRun, bags: Path, duration: float | None, reuse: bool) -> Pa
         summary = json.loads(res.stdout)
     except json.JSONDecodeError:
         summary = {}
-    # rig exits 1 also when a node had to be killed at the end (exit -9: it did not stop
-    # within 5 s of SIGINT, seen for rls_node on a loaded machine). The run and its bag
+    # rig exits 1 also when a node had to be ended at the end (exit -6 or -9: it did not
+    # stop within 5 s of SIGINT, seen for rls_node on a loaded machine; --log has where
+    # it was). The run and its bag
     # are complete then; say so and go on. Anything else is a failed run.
     late_stop = (res.returncode == 1 and summary and not summary.get("timed_out")
                  and bag.exists())

@@ -107,3 +107,37 @@ def test_a_call_holding_the_interpreter_lock_is_still_ended_with_tracebacks() ->
     finally:
         if _alive(child):
             os.kill(child, 9)
+
+
+IGNORES = textwrap.dedent("""
+    import signal, sys, time
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.argv[1] == "abort too":
+        signal.signal(signal.SIGABRT, signal.SIG_IGN)
+    print("up", flush=True)
+    time.sleep(600)
+""")
+
+
+@pytest.mark.process
+@pytest.mark.parametrize(("how", "code"), [("sigint", -6), ("abort too", -9)])
+def test_a_node_that_does_not_stop_when_asked_says_where_it_was(how: str, code: int) -> None:
+    """processes.stop: SIGINT, then SIGABRT (a Python node with faulthandler on, as
+    graph_env sets it, writes every thread's traceback), then SIGKILL."""
+    from rotor_compose.graph_run import graph_env
+    from rotor_compose.processes import stop
+
+    proc = subprocess.Popen([sys.executable, "-c", IGNORES, how], env=graph_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline() == "up\n"
+        assert stop(proc, 0.5) == code
+        err = proc.stderr.read() if proc.stderr is not None else ""
+        if code == -6:
+            assert "Fatal Python error: Aborted" in err, err
+            assert 'File "<string>"' in err, err      # where the main thread was
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -30,7 +30,12 @@ def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str) -> tuple[int, dict
                          env=env, cwd=ROOT, capture_output=True, text=True,
                          timeout=RIG_RUN_GUARD, check=False)
     assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []
-    return out.returncode, json.loads(out.stdout) if out.stdout.strip() else {}, out.stderr
+    err = out.stderr
+    log = tmp_path / "nodes.log"
+    if out.returncode != 0 and log.exists():
+        # What the nodes said (a node aborted because it did not exit says where it was).
+        err += "--- nodes.log, its end ---\n" + log.read_text(errors="replace")[-4000:]
+    return out.returncode, json.loads(out.stdout) if out.stdout.strip() else {}, err
 
 
 @pytest.mark.slow
