@@ -172,10 +172,13 @@ LOCKSTEP_PATIENCE = 10.0   # lock-step: the plant's lockstep_timeout is at least
 GIVE_UP_WAITS = 3    # lock-step: samples that waited out lockstep_timeout before rig gives up
 
 
-def _not_answering(monitor: Monitor) -> str:
+def _not_answering(monitor: Monitor, stalled_for: float) -> str:
     """Why a lock-step run cannot go on ("" while it can): each unanswered sample costs the
     plant its ``lockstep_timeout`` (at least 10 s), so a controller that never answers,
-    or has stopped, would hold the run for hours instead of naming itself."""
+    or has stopped, would hold the run for hours instead of naming itself; and a plant
+    with two command sources holds its clock (it cannot tell whose answer is the
+    sample's) for as long as both publish. ``stalled_for``: seconds since the last new
+    sample."""
     waits = monitor.counter("lockstep_timeouts")
     if waits and not monitor.commands:
         return ("no controller answered: the plant waited out its lockstep_timeout on the "
@@ -183,6 +186,11 @@ def _not_answering(monitor: Monitor) -> str:
     if waits >= GIVE_UP_WAITS:
         return (f"the controller stopped answering: {waits} samples waited out the plant's "
                 f"lockstep_timeout ({monitor.commands} commands came)")
+    sources = int(plant_status(monitor).get("command_publishers", "0") or 0)
+    if sources > 1 and stalled_for > LOCKSTEP_PATIENCE:
+        return (f"{sources} nodes publish motor_voltage: a lock-step plant takes one "
+                "answer per sample and holds its clock while two could answer (a second "
+                "controller, or a `ros2 topic pub` left running?)")
     return ""
 
 
@@ -299,7 +307,8 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
                 timed_out = True
                 break
-            if mode == "lockstep" and (gave_up := _not_answering(monitor)):
+            if mode == "lockstep" and (gave_up := _not_answering(monitor,
+                                                                 now - progress_at)):
                 break
             if any(p.poll() is not None for p in procs.values() if p is not plant):
                 break

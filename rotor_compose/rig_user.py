@@ -44,7 +44,8 @@ if TYPE_CHECKING:
 _LAW = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 # The plant's counters a user's controller is judged by (docs/contract.md, diagnostics).
 PLANT_COUNTERS = ("samples", "commands_valid", "rejected_length", "rejected_nonfinite",
-                  "clamped", "watchdog_trips", "lockstep_timeouts", "extra_answers")
+                  "clamped", "watchdog_trips", "lockstep_timeouts", "extra_answers",
+                  "command_publishers")
 
 
 def controller_command(spec: str) -> tuple[str, ...]:
@@ -180,4 +181,7 @@ def misbehaviour(info: dict[str, Any]) -> list[str]:
     if c.get("watchdog_trips"):
         out.append(f"went silent: the plant's watchdog stopped the motors "
                    f"{c['watchdog_trips']} times")
+    if c.get("command_publishers", 0) > 1:
+        out.append(f"{c['command_publishers']} nodes publish motor_voltage: the plant took "
+                   "every one's commands (a second controller, or a `ros2 topic pub`?)")
     return out

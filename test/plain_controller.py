@@ -4,7 +4,9 @@ for the tests of ``rig --controller``. ``python plain_controller.py HOW``:
 - ``hold``: answers every sample with the hover guess, 1 V main, 0 V tail (a bad
   controller, but a well-behaved node);
 - ``short``: answers every sample with one entry instead of two (wrong length);
-- ``silent``: publishes ``motor_voltage`` (so the plant starts) but never answers.
+- ``silent``: publishes ``motor_voltage`` (so the plant starts) but never answers;
+- ``stray``: not a controller but what a `ros2 topic pub` left running is: [2.5, 2.5] V
+  on ``motor_voltage`` at 50 Hz, whatever the samples.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-ANSWERS = {"hold": [1.0, 0.0], "short": [1.0], "silent": None}
+ANSWERS = {"hold": [1.0, 0.0], "short": [1.0], "silent": None, "stray": [2.5, 2.5]}
 
 
 class Plain(Node):
@@ -27,6 +29,10 @@ class Plain(Node):
         self.answer = ANSWERS[how]
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub = self.create_publisher(Float64MultiArray, "motor_voltage", qos)
+        if how == "stray":
+            self.create_timer(0.02, lambda: self.pub.publish(
+                Float64MultiArray(data=ANSWERS["stray"])))
+            return
         self.create_subscription(JointState, "encoders", self.on_sample, qos)
         # Unused here, but the contract's: the plant starts once the node that commands
         # the motors subscribes every sample topic (docs/contract.md).

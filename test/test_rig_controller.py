@@ -150,3 +150,23 @@ def test_rig_refuses_a_bad_controller_in_one_line_and_heli_for_now() -> None:
     assert bad.stderr.count("\n") == 1
     heli = run_cli(rig.main, "heli3dof", "--controller", "x:Y")
     assert heli.returncode == 2
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_second_command_source_beside_the_controller_is_named(ros_env, tmp_path, procs,
+                                                                mode) -> None:
+    """A `ros2 topic pub` left running on motor_voltage: in real time the plant takes both
+    and rig names it among the controller's faults; in lock-step the plant holds its clock
+    (it cannot tell whose answer is the sample's) and rig gives up naming it, instead of
+    stalling until its deadline."""
+    stray = procs.run([sys.executable, str(TEST / "plain_controller.py"), "stray",
+                       "--ros-args", "-r", "__ns:=/trms"])
+    code, s, err = _rig(ros_env, tmp_path, "--mode", mode, "--duration", "2",
+                        "--controller", f"{PLAIN} hold")
+    assert stray.poll() is None, "the stray publisher died"
+    assert code == 1 if mode == "lockstep" else code == 0, err
+    if mode == "lockstep":
+        assert "2 nodes publish motor_voltage" in s["gave_up"]
+    else:
+        assert s["plant_counters"]["command_publishers"] == 2
+        assert any("2 nodes publish motor_voltage" in f for f in s["controller_faults"])
