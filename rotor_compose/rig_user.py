@@ -181,6 +181,12 @@ def misbehaviour(info: dict[str, Any]) -> list[str]:
     if c.get("watchdog_trips"):
         out.append(f"went silent: the plant's watchdog stopped the motors "
                    f"{c['watchdog_trips']} times")
+    code = info.get("exit_codes", {}).get("controller", 0)
+    if code in (-6, -9):
+        out.append("did not exit within 5 s of SIGINT and was "
+                   f"{'aborted' if code == -6 else 'killed'} (where it was: --log)")
+    elif code not in (0, -2):
+        out.append(f"exited with code {code} (a traceback, if any, is in --log)")
     if c.get("command_publishers", 0) > 1:
         out.append(f"{c['command_publishers']} nodes publish motor_voltage: the plant took "
                    "every one's commands (a second controller, or a `ros2 topic pub`?)")

@@ -57,6 +57,18 @@ class Constant:
         return list(self.volts)
 
 
+class RaisesLate:
+    """A law with a bug that shows at t = 0.5 s: what the kit does with a user's exception."""
+
+    def __init__(self, ctx: ControllerContext) -> None:
+        self.ctx = ctx
+
+    def command_for(self, sample: Sample) -> list[float]:
+        if sample.t >= 0.5:
+            raise ZeroDivisionError("a bug in the law")
+        return [1.0, 0.0]
+
+
 @pytest.mark.parametrize("scenario", ["pitch_disturbance", "start_offset"])
 def test_tsmc_through_the_users_door_is_rotor_sims_run(scenario) -> None:
     sc = scenario_for("trms", scenario, 4.0)

@@ -170,3 +170,18 @@ def test_a_second_command_source_beside_the_controller_is_named(ros_env, tmp_pat
     else:
         assert s["plant_counters"]["command_publishers"] == 2
         assert any("2 nodes publish motor_voltage" in f for f in s["controller_faults"])
+
+
+def test_a_law_that_raises_stops_its_node_and_is_named_with_its_traceback(ros_env,
+                                                                           tmp_path) -> None:
+    """The law's exception ends law_node (exit 1) with the traceback in --log; rig stops
+    the run there and names it among the controller's faults."""
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
+                        "--controller", "test_any_controller:RaisesLate")
+    assert code == 1, err
+    assert s["exit_codes"]["controller"] == 1
+    assert "exited with code 1 (a traceback, if any, is in --log)" in s["controller_faults"]
+    # The run stopped where the law did (answered up to t = 0.5 s), not at its end.
+    assert s["plant_counters"]["samples"] < 1000
+    log = (tmp_path / "nodes.log").read_text(errors="replace")
+    assert "ZeroDivisionError: a bug in the law" in log
