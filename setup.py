@@ -1,6 +1,7 @@
-"""Build script: one ament_python package, ``rotor_plant``, shipping three Python
-packages (rotor_plant, rotor_control, rotor_ident) and every executable, so that
-``ros2 run rotor_plant <exe>`` finds them all."""
+"""Build script: one ament_python package, ``rotor_plant``, shipping every ``rotor_*``
+Python package (rotor_base, rotor_ros, rotor_plant, rotor_control, rotor_ident, rotor_bag,
+rotor_compose, and their subpackages) and every executable, so that ``ros2 run rotor_plant
+<exe>`` finds them all."""
 
 import re
 from glob import glob
