@@ -83,8 +83,13 @@ FIGURES: tuple[Figure, ...] = (
            "sqrt(mean(v^2)) of each motor command over the whole run (TRMS main, tail; "
            "helicopter front, back).", fmt=".3f"),
     Figure("saturation_fraction", "saturated", "% of samples", "",
-           "Share of the closed-loop samples whose command the controller clamped to the "
-           "actuator limits (TRMS +-2.5 V, helicopter 0..5 V), whole run.",
+           "Share of the closed-loop samples whose command is at an actuator limit (TRMS "
+           "+-2.5 V, helicopter 0..5 V), whoever clipped it, whole run. Any controller's "
+           "(`--controller`, `simulate`, `bag_review` of its bag): the command the plant "
+           "holds, at or beyond a limit, the same rule in every tool (the scorecard grades "
+           "every row, ours too, by it); our controllers' in `rotor_sim`, `rig` and their "
+           "bags: their own flag, the law asked beyond the limits (TSMC: before its "
+           "command shaping, so it counts samples whose shaped command stays inside).",
            scale=100.0, fmt=".1f"),
     Figure("guarded_fraction", "law guarded", "% of samples", "",
            "Helicopter: share of the samples where the model-following law hit one of "

@@ -129,6 +129,7 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
                                 tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
     law = build_controller(controller, context)
+    limits = tuple(emulated.voltage_limits)
     rows: list[tuple[float, ...]] = []
     counts = {"clamped_commands": 0, "unanswered_samples": 0}
 
@@ -137,16 +138,24 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
         out = law.command_for(sample)
         if out is None:
             counts["unanswered_samples"] += 1
-            rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage, 0.0, 0.0, 0.0))
+            held = emulated.voltage
+            at_limit = any(v <= lo or v >= hi for v, (lo, hi) in zip(held, limits, strict=True))
+            rows.append((t, *sample.angles, *sample.speeds, *held, float(at_limit), 0.0, 0.0))
             return None
-        volts, saturated = command_of(out, sample.t)
+        volts, _ = command_of(out, sample.t)
         verdict = core.command(list(volts))
         clamped = verdict == "clamped"
         counts["clamped_commands"] += clamped
         rejected = verdict.startswith("rejected")
-        rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage,
-                     float(clamped if saturated is None else saturated), float(clamped),
-                     float(rejected)))
+        # Saturated: the command the plant holds is at a limit, whoever clipped it (the law
+        # or the plant): the rule of rig and bag_review, which see only the contract's
+        # topics, so that the figure means the same in every tool. (A law's own flag is
+        # not used: a law that clips to the limit itself would otherwise count 0 % here
+        # and 28 % over DDS for the same run, as a new user saw.)
+        held = emulated.voltage
+        at_limit = any(v <= lo or v >= hi for v, (lo, hi) in zip(held, limits, strict=True))
+        rows.append((t, *sample.angles, *sample.speeds, *held, float(at_limit),
+                     float(clamped), float(rejected)))
         return None
 
     run_lockstep(core, emulated.read, answer)

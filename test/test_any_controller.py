@@ -79,10 +79,15 @@ def test_tsmc_through_the_users_door_is_rotor_sims_run(scenario) -> None:
     assert res.rows.shape == (2000, len(TRMS_COLUMNS))
     # Samples and commands to the bit: the same plant core, order and offsets.
     assert_array_equal(res.rows[:, :7], ref[:, :7])
-    assert_array_equal(res.rows[:, res.column("saturated")], ref[:, -1])
+    # "saturated" is the contract's rule here (the command held at a limit, as rig and
+    # bag_review see any controller), TSMC's own flag in rotor_sim trms (its law asked
+    # beyond the limits, before its command shaping): docs/figures.md.
+    held = res.rows[:, res.column("voltage_main"):res.column("voltage_tail") + 1]
+    assert_array_equal(res.rows[:, res.column("saturated")],
+                       np.any(np.abs(held) >= 2.5, axis=1))
     ours = trms_loop.summarize(setup, ref)
     for key in ("settling_time", "peak_error", "rms_error", "final_error",
-                "control_effort_rms", "saturation_fraction", "chatter"):
+                "control_effort_rms", "chatter"):
         assert res.summary[key] == ours[key], key
     assert (res.summary["rejected_length"], res.summary["rejected_nonfinite"],
             res.summary["unanswered_samples"], res.summary["watchdog_trips"]) == (0, 0, 0, 0)
@@ -257,9 +262,11 @@ def test_monte_carlo_of_a_users_controller_runs_on_the_same_drawn_plants(tmp_pat
     of seed SEED + i on run i's drawn plant."""
     ours = _monte_carlo(tmp_path, "tsmc")
     theirs = _monte_carlo(tmp_path, "door", "--controller", "test_any_controller:Tsmc")
+    # (saturation aside: TSMC's own flag in its Monte Carlo, the contract's rule for any
+    # controller; docs/figures.md)
     for a, b in zip(ours, theirs, strict=True):
-        assert {k: a[k] for k in a if k != "wall_time"} == \
-            {k: b[k] for k in a if k != "wall_time"}
+        assert {k: a[k] for k in a if k not in ("wall_time", "saturation_fraction")} == \
+            {k: b[k] for k in a if k not in ("wall_time", "saturation_fraction")}
         assert {b[k] for k in mc.LAW_COUNTERS} == {"0"}
     # The draws reach the user's plant: the runs differ.
     assert len({r["peak_pitch"] for r in theirs}) == 3

@@ -55,11 +55,11 @@ def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
     offline = simulate(Tsmc, "trms", "pitch_disturbance", seed=4, duration=2.0)
     assert rows.shape == offline.rows.shape == (1000, len(TRMS_COLUMNS))
-    # Every column but "saturated": offline it is the law's own flag, over DDS a command
-    # at a limit, whoever clipped it (the same test for every controller).
-    same = [i for i, c in enumerate(TRMS_COLUMNS) if c != "saturated"]
-    np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
-    for key in ("rms_error", "peak_error", "final_error", "control_effort_rms"):
+    # Every column, "saturated" too: offline as over DDS a command at a limit, whoever
+    # clipped it (a law clipping itself counted 0 % offline and 28 % over DDS before).
+    np.testing.assert_array_equal(rows, offline.rows)
+    for key in ("rms_error", "peak_error", "final_error", "control_effort_rms",
+                "saturation_fraction"):
         assert s[key] == offline.summary[key], key
     # The bag of a controller with no state topic of its own gets the same figures in
     # review, from the contract's topics and the offsets rig stored in the run info.
@@ -107,8 +107,7 @@ def test_the_plain_rclpy_example_is_the_kit_example_sample_for_sample(ros_env,
     assert s["controller_faults"] == []
     rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
     offline = simulate(TrmsLqr, "trms", "start_offset", seed=0, duration=2.0)
-    same = [i for i, c in enumerate(TRMS_COLUMNS) if c != "saturated"]
-    np.testing.assert_array_equal(rows[:, same], offline.rows[:, same])
+    np.testing.assert_array_equal(rows, offline.rows)
 
 
 @pytest.mark.realtime
@@ -161,8 +160,11 @@ def test_a_second_command_source_beside_the_controller_is_named(ros_env, tmp_pat
     stalling until its deadline."""
     stray = procs.run([sys.executable, str(TEST / "plain_controller.py"), "stray",
                        "--ros-args", "-r", "__ns:=/trms"])
-    code, s, err = _rig(ros_env, tmp_path, "--mode", mode, "--duration", "2",
-                        "--controller", f"{PLAIN} hold")
+    # Lock-step holds once the plant has discovered the stray (a pre-existing participant:
+    # well under a second); a 2 s run here takes about one, so the lock-step run is long
+    # enough to be held, whatever the machine.
+    code, s, err = _rig(ros_env, tmp_path, "--mode", mode, "--duration",
+                        "30" if mode == "lockstep" else "2", "--controller", f"{PLAIN} hold")
     assert stray.poll() is None, "the stray publisher died"
     assert code == 1 if mode == "lockstep" else code == 0, err
     if mode == "lockstep":

@@ -31,7 +31,10 @@ def test_another_range_or_the_users_own_profile_is_kept() -> None:
     assert subnet["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
     assert subnet["FASTDDS_DEFAULT_PROFILES_FILE"] == str(CONFIG / "fastdds_fast_discovery.xml")
     own = {"FASTDDS_DEFAULT_PROFILES_FILE": "/etc/mine.xml", "RMW_IMPLEMENTATION": "rmw_x"}
-    assert graph_env(own) == dict(own, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    # (and faulthandler on: a node aborted for not exiting says where it hung)
+    assert graph_env(own) == dict(own, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                                  PYTHONFAULTHANDLER="1")
+    assert graph_env({"PYTHONFAULTHANDLER": ""})["PYTHONFAULTHANDLER"] == ""    # the user's
     base = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     graph_env(base)
     assert base == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
