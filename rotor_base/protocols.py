@@ -162,8 +162,12 @@ def load_controller(spec: str, option: str = "--controller") -> ControllerFactor
     try:
         mod = importlib.import_module(module)
     except ImportError as err:
+        # The module itself not found (not one it imports): say where Python looks.
+        hint = (" (its folder must be on PYTHONPATH, e.g. PYTHONPATH=. when it is here)"
+                if isinstance(err, ModuleNotFoundError)
+                and err.name == module.split(".", 1)[0] else "")
         raise ConfigError(f"{option} '{spec}': module '{module}' does not import: "
-                          f"{err}") from err
+                          f"{err}{hint}") from err
     factory = getattr(mod, name, None)
     if not callable(factory):
         raise ConfigError(f"{option} '{spec}': '{module}' has no class or function "

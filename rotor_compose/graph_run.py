@@ -281,53 +281,61 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
             # 6-8 lacked 4573 and 987 samples (docs/recording.md).
             graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
-        plant = procs[graph.plant.name] = start(graph.plant)
-        # Real time: the run lasts its duration; lock-step at least 2x faster. The
-        # margin covers discovery and start-up.
-        deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
-        # Lock-step runs as fast as the machine allows, which on a loaded machine can be
-        # slower than real time: past the deadline, a run that still makes progress (new
-        # samples) goes on; one that has stalled for STALL_S is given up.
         seen, progress_at, timed_out, gave_up = 0, time.monotonic(), False, ""
-        samples = monitor.samples[contract.TOPIC_ENCODERS]
-        # The processes are polled every POLL_S, not after each message: at four messages a
-        # lock-step sample, polling after each cost the monitor a third of its CPU.
-        polled = 0.0
-        while True:
-            guard.arm(STEP_BOUND_S, "watching the run")
-            session.spin_once(0.05)
-            now = time.monotonic()
-            if now - polled < POLL_S:
-                continue
-            polled = now
-            if plant.poll() is not None:
-                break
-            if len(samples) != seen:
-                seen, progress_at = len(samples), now
-            if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
-                timed_out = True
-                break
-            if mode == "lockstep" and (gave_up := _not_answering(monitor,
-                                                                 now - progress_at)):
-                break
-            if any(p.poll() is not None for p in procs.values() if p is not plant):
-                break
-        # Drain what is still in flight: at least until the plant's last word (its final
-        # diagnostics, what a recording is checked against; on a loaded machine it came
-        # later than 0.5 s after the plant's exit, and the run's account was lost) and
-        # until the samples stop coming (a monitor starved of CPU was a second behind
-        # when the plant exited, and the run's last second was cut off). At most 10 s.
-        t_drain = quiet_since = time.monotonic()
-        held = len(samples)
-        while time.monotonic() - t_drain < DRAIN_MAX_S:
-            guard.arm(STEP_BOUND_S, "draining the last messages")
-            session.spin_once(0.05)
-            now = time.monotonic()
-            if len(samples) != held:
-                held, quiet_since = len(samples), now
-            if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
-                    and last_word(plant_status(monitor))):
-                break
+        early = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
+        if early:
+            # A node that exited while the graph was being matched (a command that failed
+            # at its start): the plant is not started and the run is given up, naming it
+            # (was: the plant started and waited for it, 14 s to say nothing clear).
+            gave_up = ", ".join(f"{n} exited with code {c} before the run"
+                                for n, c in early.items())
+        else:
+            plant = procs[graph.plant.name] = start(graph.plant)
+            # Real time: the run lasts its duration; lock-step at least 2x faster. The
+            # margin covers discovery and start-up.
+            deadline = t_start + graph.duration * (1.0 if mode == "realtime" else 2.0) + 30.0
+            # Lock-step runs as fast as the machine allows, which on a loaded machine can be
+            # slower than real time: past the deadline, a run that still makes progress (new
+            # samples) goes on; one that has stalled for STALL_S is given up.
+            samples = monitor.samples[contract.TOPIC_ENCODERS]
+            # The processes are polled every POLL_S, not after each message: at four messages a
+            # lock-step sample, polling after each cost the monitor a third of its CPU.
+            polled = 0.0
+            while True:
+                guard.arm(STEP_BOUND_S, "watching the run")
+                session.spin_once(0.05)
+                now = time.monotonic()
+                if now - polled < POLL_S:
+                    continue
+                polled = now
+                if plant.poll() is not None:
+                    break
+                if len(samples) != seen:
+                    seen, progress_at = len(samples), now
+                if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
+                    timed_out = True
+                    break
+                if mode == "lockstep" and (gave_up := _not_answering(monitor,
+                                                                     now - progress_at)):
+                    break
+                if any(p.poll() is not None for p in procs.values() if p is not plant):
+                    break
+            # Drain what is still in flight: at least until the plant's last word (its final
+            # diagnostics, what a recording is checked against; on a loaded machine it came
+            # later than 0.5 s after the plant's exit, and the run's account was lost) and
+            # until the samples stop coming (a monitor starved of CPU was a second behind
+            # when the plant exited, and the run's last second was cut off). At most 10 s.
+            t_drain = quiet_since = time.monotonic()
+            held = len(samples)
+            while time.monotonic() - t_drain < DRAIN_MAX_S:
+                guard.arm(STEP_BOUND_S, "draining the last messages")
+                session.spin_once(0.05)
+                now = time.monotonic()
+                if len(samples) != held:
+                    held, quiet_since = len(samples), now
+                if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
+                        and last_word(plant_status(monitor))):
+                    break
     finally:
         # The recorder last: it records the others' last words. (Each stop is bounded:
         # its wait, SIGABRT and 2 s, then SIGKILL and 5 s more.)

@@ -20,11 +20,13 @@ under the same names as ``rotor_sim`` and ``bag_review`` print them.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -195,6 +197,24 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     return graph, summary, text
 
 
+class _NodesSaid:
+    """Shows, once, the end of the nodes' output that rig kept for itself (no --log)."""
+
+    LINES = 20
+
+    def __init__(self, path: str | None) -> None:
+        self.path = path
+
+    def __call__(self) -> None:
+        if self.path is None:
+            return
+        lines = Path(self.path).read_text(encoding="utf-8", errors="replace").splitlines()
+        self.path = None
+        if lines:
+            sys.stderr.write("rig: the nodes' last lines (all of them: --log FILE):\n"
+                             + "".join(f"  {ln}\n" for ln in lines[-self.LINES:]))
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rig``."""
     ap = argparse.ArgumentParser(prog="rig", description=__doc__.split("\n\n")[0],
@@ -276,7 +296,18 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
                          "layout config/foxglove_layout.json)\n")
     columns = heli_loop.COLUMNS if args.rig == "heli3dof" else trms_loop.COLUMNS
-    log = open(args.log, "w", encoding="utf-8") if args.log else None  # noqa: SIM115
+    # The nodes' output goes to --log, or else to a file of rig's own, whose end rig shows
+    # when the run fails (a law's traceback, a node refusing to start) and which it
+    # removes at exit: a node's last words are never lost to /dev/null.
+    log: IO[str]
+    if args.log:
+        log = open(args.log, "w", encoding="utf-8")  # noqa: SIM115
+        said = _NodesSaid(None)
+    else:
+        log = tempfile.NamedTemporaryFile(  # noqa: SIM115
+            "w", encoding="utf-8", prefix="rig_nodes_", suffix=".log", delete=False)
+        said = _NodesSaid(log.name)
+        atexit.register(Path(log.name).unlink, missing_ok=True)
     try:
         names = ", ".join(n.name for n in [graph.plant, *graph.others])
         sys.stderr.write(f"rig: {args.rig} ({graph.duration:g} s, {args.mode}), starting "
@@ -289,10 +320,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stderr.write("rig: interrupted\n")
         sys.exit(130)
     finally:
-        if log is not None:
-            log.close()
+        log.close()
     if info["gave_up"]:
-        sys.stderr.write(f"rig: gave up the run: {info['gave_up']} (see --log)\n")
+        sys.stderr.write(f"rig: gave up the run: {info['gave_up']}\n")
+        said()
         if len(rows) < 2:           # nothing to summarise: the run info is the account
             if args.json:
                 sys.stdout.write(json.dumps(info, indent=2) + "\n")
@@ -301,6 +332,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         waited = (f"; the plant was waiting for {info['plant_waiting_for']}"
                   if info["plant_waiting_for"] else "")
         sys.stderr.write(f"rig: no closed-loop samples were seen over DDS{waited} ({info})\n")
+        said()
         sys.exit(1)
     summary = {**summarize(rows), **info}
     if args.controller:
@@ -330,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     bad = {k: v for k, v in info["exit_codes"].items() if v not in (0, -2)}
     if bad:
         sys.stderr.write(f"rig: node exit codes {bad}\n")
+        said()
         sys.exit(1)
     if info["gave_up"] or (args.controller and not info["commands_seen"]):
         sys.exit(1)

@@ -18,10 +18,13 @@ summary (and, in lock-step, given up on instead of holding the run for hours).
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import re
 import shlex
 import shutil
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +33,7 @@ import numpy as np
 from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import load_ros_params
+from rotor_base.protocols import load_controller
 from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
 from rotor_compose import trms_loop
@@ -48,6 +52,16 @@ PLANT_COUNTERS = ("samples", "commands_valid", "rejected_length", "rejected_nonf
                   "command_publishers")
 
 
+@contextlib.contextmanager
+def _sys_path(path: list[str]) -> Iterator[None]:
+    saved = sys.path
+    sys.path = path
+    try:
+        yield
+    finally:
+        sys.path = saved
+
+
 def controller_command(spec: str) -> tuple[str, ...]:
     """The command line of ``--controller SPEC``: ``module:Class`` runs ``law_node`` with
     that law; anything else is a command line, split as a shell would.
@@ -58,6 +72,12 @@ def controller_command(spec: str) -> tuple[str, ...]:
         An empty command, unbalanced quotes, or a program that is not there.
     """
     if _LAW.match(spec):
+        # Loaded here first, so that a typo is one line before anything starts (not a
+        # plant waiting 14 s for a law_node that refused to start). law_node runs with
+        # ``-m``, which puts the working folder on its path: so does the check.
+        path = [*sys.path, os.getcwd()] if os.getcwd() not in sys.path else sys.path
+        with _sys_path(path):
+            load_controller(spec)
         return (sys.executable, "-m", "rotor_control.law_node", "--ros-args",
                 "-p", f"law:={spec}")
     try:
@@ -186,7 +206,8 @@ def misbehaviour(info: dict[str, Any]) -> list[str]:
         out.append("did not exit within 5 s of SIGINT and was "
                    f"{'aborted' if code == -6 else 'killed'} (where it was: --log)")
     elif code not in (0, -2):
-        out.append(f"exited with code {code} (a traceback, if any, is in --log)")
+        out.append(f"exited with code {code} (what it printed: --log, or the nodes' last "
+                   "lines rig shows without it)")
     if c.get("command_publishers", 0) > 1:
         out.append(f"{c['command_publishers']} nodes publish motor_voltage: the plant took "
                    "every one's commands (a second controller, or a `ros2 topic pub`?)")

@@ -29,6 +29,7 @@ from rotor_base.errors import ConfigError
 from rotor_base.resources import default_config
 from rotor_compose.graph_run import graph_env, recorder_proc, run_graph
 from rotor_compose.rig_user import commands_taken, misbehaviour, user_trms_graph
+from rotor_compose.sim import scenario_for
 
 #: The rig's standard scenarios (config/trms_scenarios.yaml), in the table's order.
 SCENARIOS = ("pitch_disturbance", "yaw_disturbance", "start_offset", "from_rest")
@@ -143,6 +144,11 @@ def _overlay(card: dict[str, Any], runs: dict[tuple[str, str], np.ndarray],
     plt.close(fig)
 
 
+#: A run shorter than its event time plus this is likely too short to show settling [s]
+#: (TSMC settles 3.1-3.5 s after its event).
+SETTLE_ROOM_S = 3.0
+
+
 def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str, Any]:
     """Run every controller (references first) over the scenarios and seeds; write
     ``args.out``; return the scorecard (``rows``, ``fair``, ``offsets``).
@@ -158,6 +164,14 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out '{out}' is a file; expected a folder")
     plant_file = Path(args.params_file or default_config("trms.yaml"))
+    for sc in scenarios:
+        scenario = scenario_for("trms", sc, args.duration)
+        if scenario.duration < scenario.event_time + SETTLE_ROOM_S:
+            sys.stderr.write(f"scorecard: {sc} ends {scenario.duration:g} s in, "
+                             f"{scenario.duration - scenario.event_time:g} s after its "
+                             f"event: likely too short to settle (settling: '-'); give "
+                             f"--duration {scenario.event_time + SETTLE_ROOM_S + 3:g} or "
+                             "more\n")
     entries = [*REFERENCES, *((spec, spec) for spec in controllers)]
     # Every graph first, so that a bad scenario or controller stops before any run.
     plans = []

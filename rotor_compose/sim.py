@@ -107,10 +107,23 @@ def _run_any(args: argparse.Namespace, scenario: Scenario) -> None:
     summary = {"controller": args.controller, **res.summary, "wall_time": wall}
     counters = ("clamped_commands", "rejected_length", "rejected_nonfinite", "watchdog_trips",
                 "unanswered_samples")
+    from rotor_compose.rig_user import misbehaviour
+
+    # What the controller did wrong, in rig's words (rig_user.misbehaviour), from the
+    # plant core's counts: the same lines offline as over DDS.
+    n = len(res.rows)
+    rejected = summary["rejected_length"] + summary["rejected_nonfinite"]
+    summary["controller_faults"] = misbehaviour({
+        "commands_seen": n - summary["unanswered_samples"],
+        "plant_counters": {"samples": n, "clamped": summary["clamped_commands"],
+                           "commands_valid": n - summary["unanswered_samples"] - rejected,
+                           **{k: summary[k] for k in ("rejected_length", "rejected_nonfinite",
+                                                      "watchdog_trips")}}})
     emit_run(args, summary, res.rows, res.columns, lambda: "\n".join([
         format_summary(f"rotor_sim trms --controller {args.controller}, scenario "
                        f"{scenario.name}, seed {args.seed} ({wall:.2f} s wall)", summary),
-        "  plant: " + ", ".join(f"{k} {summary[k]}" for k in counters)]))
+        "  plant: " + ", ".join(f"{k} {summary[k]}" for k in counters),
+        *(f"  controller: {line}" for line in summary["controller_faults"])]))
 
 
 def _run_heli(args: argparse.Namespace, scenario: Scenario) -> None:

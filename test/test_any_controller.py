@@ -292,3 +292,23 @@ def test_monte_carlo_refuses_a_bad_controller_in_one_line(args, why) -> None:
     res = run_module("rotor_compose.sim", "trms", "--runs", "2", "--jobs", "1", *args)
     assert res.returncode == 2
     assert why in res.stderr
+
+
+class ThreeVolts(Constant):
+    """Three volts for a rig of two motors: every command rejected."""
+
+    volts: ClassVar[list[float]] = [1.0, 0.0, 0.0]
+
+
+def test_rotor_sim_names_what_a_controller_did_wrong_as_rig_does() -> None:
+    res = run_module("rotor_compose.sim", "trms", "--controller",
+                     "test_any_controller:ThreeVolts", "--duration", "1", "--json")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    # rig_user.misbehaviour's words, from the plant core's counts.
+    assert summary["controller_faults"] == [
+        "500 commands of the wrong length and 0 not finite, rejected by the plant"]
+    ok = json.loads(run_module("rotor_compose.sim", "trms", "--controller",
+                               "test_any_controller:Tsmc", "--duration", "1",
+                               "--json").stdout)
+    assert ok["controller_faults"] == []

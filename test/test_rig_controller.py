@@ -128,6 +128,8 @@ def test_a_plain_rclpy_controller_closes_the_loop_in_real_time(ros_env, tmp_path
     ("no_such_program --flag", "no program 'no_such_program'"),
     ("'unbalanced", "No closing quotation"),
     ("", "expected a command line or module:Class"),
+    ("my_lwa:PidLaw", "module 'my_lwa' does not import: .* on PYTHONPATH"),
+    ("test_any_controller:PIDLaw", "has no class or function 'PIDLaw'"),
 ])
 def test_a_controller_command_that_cannot_run_is_refused_before_anything_starts(
         spec, why) -> None:
@@ -138,8 +140,8 @@ def test_a_controller_command_that_cannot_run_is_refused_before_anything_starts(
 
 
 def test_a_law_name_runs_law_node_and_a_command_runs_as_given() -> None:
-    assert controller_command("my_pkg.law:Lqr")[1:] == (
-        "-m", "rotor_control.law_node", "--ros-args", "-p", "law:=my_pkg.law:Lqr")
+    assert controller_command("examples.trms_lqr:TrmsLqr")[1:] == (
+        "-m", "rotor_control.law_node", "--ros-args", "-p", "law:=examples.trms_lqr:TrmsLqr")
     assert controller_command(f"{sys.executable} -u x.py")[1:] == ("-u", "x.py")
 
 
@@ -149,6 +151,19 @@ def test_rig_refuses_a_bad_controller_in_one_line_and_heli_for_now() -> None:
     assert bad.stderr.count("\n") == 1
     heli = run_cli(rig.main, "heli3dof", "--controller", "x:Y")
     assert heli.returncode == 2
+
+
+def test_a_misspelled_law_is_refused_before_any_run_of_rig_or_the_scorecard(tmp_path) -> None:
+    """One line, exit 2, nothing started or written (the scorecard ran both TSMC rows,
+    43 s, before it found a typo in the third, as a new user saw)."""
+    for args in (("--controller", "my_lwa:PidLaw"),
+                 ("--scorecard", "--controller", "my_lwa:PidLaw", "--out",
+                  str(tmp_path / "card"))):
+        res = run_cli(rig.main, "trms", *args)
+        assert res.returncode == 2
+        assert res.stderr.count("\n") == 1, res.stderr
+        assert "module 'my_lwa' does not import" in res.stderr
+    assert not (tmp_path / "card").exists()
 
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
@@ -182,8 +197,36 @@ def test_a_law_that_raises_stops_its_node_and_is_named_with_its_traceback(ros_en
                         "--controller", "test_any_controller:RaisesLate")
     assert code == 1, err
     assert s["exit_codes"]["controller"] == 1
-    assert "exited with code 1 (a traceback, if any, is in --log)" in s["controller_faults"]
+    assert any(f.startswith("exited with code 1") for f in s["controller_faults"])
     # The run stopped where the law did (answered up to t = 0.5 s), not at its end.
     assert s["plant_counters"]["samples"] < 1000
     log = (tmp_path / "nodes.log").read_text(errors="replace")
     assert "ZeroDivisionError: a bug in the law" in log
+
+
+def test_a_controller_that_fails_at_its_start_gives_up_the_run_before_the_plant(
+        ros_env, tmp_path) -> None:
+    """The plant is not started for a controller that died while the graph was matched;
+    without --log rig shows the nodes' last lines, so the node's own words are not lost."""
+    node = f"{sys.executable} -c \"import sys; print('my node refuses'); sys.exit(3)\""
+    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
+                          "lockstep", "--controller", node, "--json"],
+                         env=ros_env, cwd=ROOT, capture_output=True, text=True,
+                         timeout=RIG_RUN_GUARD, check=False)
+    assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []
+    assert out.returncode == 1, out.stderr
+    info = json.loads(out.stdout)
+    assert info["gave_up"] == "controller exited with code 3 before the run"
+    assert info["exit_codes"] == {"controller": 3}      # no plant was started
+    assert "my node refuses" in out.stderr
+
+
+def test_the_scorecard_says_before_it_starts_when_its_runs_are_too_short_to_settle(
+        tmp_path) -> None:
+    res = run_cli(rig.main, "trms", "--scorecard", "--scenarios",
+                  "pitch_disturbance,start_offset", "--duration", "4", "--controller",
+                  "my_lwa:PidLaw", "--out", str(tmp_path / "card"))
+    assert res.returncode == 2       # the typo, after the warning, before any run
+    warned = [ln for ln in res.stderr.splitlines() if "too short to settle" in ln]
+    assert len(warned) == 1
+    assert warned[0].startswith("scorecard: pitch_disturbance ends 4 s in, 2 s after")
