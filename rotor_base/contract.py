@@ -48,6 +48,9 @@ class RigContract:
         a run tells its controller the plant's own).
     voltage_limits : tuple of (float, float)
         Per command entry, the range the contract states [V] (the plant clamps beyond).
+    watchdog_timeout : float
+        The plant turns the motors off this long after its last valid command [s] (the
+        emulator's ``command_timeout``; a real rig's driver states its own).
     """
 
     namespace: str
@@ -56,6 +59,7 @@ class RigContract:
     command_names: tuple[str, ...]
     sample_period: float
     voltage_limits: tuple[tuple[float, float], ...]
+    watchdog_timeout: float = 0.1
 
 
 TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"),

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
+from rotor_base.motors_held import MotorsHeld
 from rotor_base.paramspec import load_ros_params
 from rotor_base.protocols import (
     Controller,
@@ -133,8 +134,11 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     rows: list[tuple[float, ...]] = []
     counts = {"clamped_commands": 0, "unanswered_samples": 0}
 
+    held_motors = MotorsHeld(plant.node.command_timeout)   # as law_node's shell does
+
     def answer(t: float, r: TrmsReading) -> Sequence[float] | None:
         sample = as_sample(t, r)
+        held_motors.before_answer(law, t)
         out = law.command_for(sample)
         if out is None:
             counts["unanswered_samples"] += 1
@@ -143,6 +147,7 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
             rows.append((t, *sample.angles, *sample.speeds, *held, float(at_limit), 0.0, 0.0))
             return None
         volts, _ = command_of(out, sample.t)
+        held_motors.answered(t)
         verdict = core.command(list(volts))
         clamped = verdict == "clamped"
         counts["clamped_commands"] += clamped

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from rotor_base.heli_inputs import collective_differential
 from rotor_base.metrics import chatter_summary, tracking_summary
+from rotor_base.motors_held import MotorsHeld
 from rotor_base.paramspec import build, split_params
 from rotor_base.protocols import as_sample
 from rotor_base.rt_sched import without_sched
@@ -85,12 +86,15 @@ def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.flo
     ident = HeliIdentifier(setup.ident) if setup.adaptation != "none" else None
     rows: list[tuple[float, ...]] = []
     held = {"u": (0.0, 0.0), "errors": (0.0, 0.0)}
+    motors = MotorsHeld(setup.node.command_timeout)   # as the controller kit's shell does
 
     def answer(t: float, r: HeliReading) -> tuple[float, ...]:
         sample = as_sample(t, r)
         angles = (r.elevation, r.pitch, r.travel)
         updated = ident is not None and ident.observe(t, angles, held["u"], held["errors"])
+        motors.before_answer(ctrl, t)
         out = ctrl.command_for(sample)
+        motors.answered(t)
         law = out.law
         if law is not None:
             held["errors"] = (law.e[0], law.e[2])

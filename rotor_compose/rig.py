@@ -87,7 +87,9 @@ def trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                      {**scenario.plant, "seed": args.seed})
     ctrl = NodeProc("rotor_control.tsmc.node", tsmc_file,
                     {**scenario.controller, "pitch_offset": setup.tsmc.pitch_offset,
-                     "yaw_offset": setup.tsmc.yaw_offset})
+                     "yaw_offset": setup.tsmc.yaw_offset,
+                     # the plant's watchdog time, as rotor_sim's loop takes it
+                     "motors_held_after": setup.node.command_timeout})
     graph = Graph(contract.TRMS.namespace, plant, [ctrl],
                   {"encoders": "position", "tachometers": "velocity",
                    contract.TOPIC_TSMC_STATE: "position"}, _trms_rows, scenario.duration,
@@ -159,6 +161,7 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
         plant.overrides["lockstep_timeout"] = 2.0 * wait
     others = [NodeProc("rotor_control.mfc.node", mfc_file,
                        {**scenario.controller, "adaptation": adaptive,
+                        "motors_held_after": setup.node.command_timeout,
                         **({"wait_for_estimates": True} if in_step else {})})]
     topics = {"encoders": "position", contract.TOPIC_MFC_STATE: "position"}
     if adaptive:

@@ -139,6 +139,8 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     told: dict[str, Any] = {"pitch_offset": offsets[0], "yaw_offset": offsets[1]}
     if _LAW.match(args.controller):     # law_node hands the law the plant's sample period
         told["sample_period"] = 1.0 / plant.node.sensor_rate
+        # ... and its shell tells the law of the plant's watchdog by the plant's own time
+        told["motors_held_after"] = plant.node.command_timeout
     ctrl = NodeProc("", None, told, command=cmd)
     graph = Graph(contract.TRMS.namespace,
                   NodeProc("rotor_plant.trms.node", plant_file,

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotor_base.metrics import chatter_summary, holding_windows, regulation_summary
+from rotor_base.motors_held import MotorsHeld
 from rotor_base.paramspec import build, split_params
 from rotor_base.protocols import as_sample
 from rotor_base.rt_sched import without_sched
@@ -93,10 +94,13 @@ def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.flo
         return fast
     rig, core = emulated_plant(setup, TrmsRig, TrmsReading)
     ctrl = TsmcController(setup.tsmc)
+    held = MotorsHeld(setup.node.command_timeout)   # as the controller kit's shell does
     rows: list[tuple[float, ...]] = []
 
     def answer(t: float, r: TrmsReading) -> tuple[float, ...]:
+        held.before_answer(ctrl, t)
         out = ctrl.command_for(as_sample(t, r))
+        held.answered(t)
         rows.append((t, r.pitch, r.yaw, r.main_speed, r.tail_speed, *out.voltage,
                      float(out.xi[0]), float(out.xi[3]), float(out.saturated)))
         return out.voltage

@@ -17,6 +17,9 @@ for itself before it became the shell's first user:
 - lock-step joining: the samples are taken only once ``motor_voltage`` reaches the plant
   (:class:`rotor_ros.links.LinkGate`; a law adds its own links), so that the plant has the
   first answer;
+- the law told when the plant's watchdog held the motors (no answer for longer than
+  ``motors_held_after``: its optional ``motors_held`` hook, :mod:`rotor_base.motors_held`,
+  as the offline loops call it);
 - diagnostics (``<node>: controller``), ``SCHED_FIFO`` (``realtime_priority``), and the
   clean exits of :func:`rotor_ros.runner.run_node`.
 """
@@ -35,6 +38,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_base import contract
+from rotor_base.motors_held import MotorsHeld, MotorsHeldParams
 from rotor_base.protocols import Controller, ControllerOutputError, Sample, command_of
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.staleness import SampleAgeParams, is_stale
@@ -68,13 +72,15 @@ class ControllerShell(Node):
                          automatically_declare_parameters_from_overrides=True)
         self.rig = rig
         self.hardware_id = hardware_id or name
-        *loaded, sched, self.age, link = declare_and_load(
+        *loaded, sched, self.age, link, held = declare_and_load(
             self, [*law_params, (SchedParams, ""), (SampleAgeParams, ""),
-                   (PlantLinkParams, "")])
+                   (PlantLinkParams, ""), (MotorsHeldParams, "")])
+        self.motors = MotorsHeld(held.motors_held_after)
         self.done, self.exit_code = False, 0      # read by rotor_ros.runner.run_node
         self.law: Controller = self.make_law(*loaded)
         self.counts = {"samples": 0, "bad_samples": 0, "saturated_samples": 0,
-                       "unpaired_samples": 0, "stale_samples": 0, "unanswered_samples": 0}
+                       "unpaired_samples": 0, "stale_samples": 0, "unanswered_samples": 0,
+                       "motors_held": 0}
         self._enc: JointState | None = None
         self._tach: JointState | None = None
         # Samples waiting for ready(), oldest first, and since when the oldest waits.
@@ -198,6 +204,9 @@ class ControllerShell(Node):
             speeds = (pick(tach, self.rig.tacho_joints, "velocity")
                       if tach is not None else None)
         t = msg_seconds(enc.header.stamp)
+        # No answer for longer than the plant's watchdog time: the motors were off; the
+        # law is told before it answers (rotor_base.motors_held; the offline loops alike).
+        self.counts["motors_held"] += self.motors.before_answer(self.law, t)
         if angles is None or speeds is None:
             # A law that knows what to do with a bad sample (hold, or go safe) says so;
             # any other gets no call and the sample no answer.
@@ -227,6 +236,7 @@ class ControllerShell(Node):
         self.counts["saturated_samples"] += bool(saturated)
         self.last_status = status
         self.pub_cmd.publish(Float64MultiArray(data=list(volts)))
+        self.motors.answered(msg_seconds(enc.header.stamp))
         self.publish_extra(enc, out)
 
     def _publish_diagnostics(self) -> None:

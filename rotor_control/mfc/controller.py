@@ -145,6 +145,7 @@ class MfcController:
         self.t_last: float | None = None
         self.t_good: float | None = None
         self.u_m = (0.0, 0.0)
+        self.restart = False       # motors_held: start over at the next sample
         v0 = params.voltage_min
         # Compile the law's kernels now, not at the first sample of a real-time run.
         mfc_law(self.p, self.gains, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0,) * 8, (0.0, 0.0),
@@ -192,6 +193,16 @@ class MfcController:
             self.u_m = self.ref.inputs(t - self.t0)
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t
+        if self.restart:
+            # The motors were held off (motors_held): the arm has moved as the model with
+            # the motors off says, not as the law's state does. Start over from the pose
+            # measured now, as at the first sample: a fresh estimator, and the reference
+            # model at rest at these angles (its inputs, the square waves, go on).
+            self.restart = False
+            self.estimator = MfcEstimator(self.params.estimator,
+                                          self.params.differentiator_alpha)
+            self.ref.reset(eps, phi)
+            dt = 0.0
         ang, rates = self.estimator.step(dt, np.array([eps, theta, phi]), self._p_array,
                                          self.u_sent)
         xp = (float(ang[0]), float(rates[0]), float(ang[1]), float(rates[1]), float(ang[2]),
@@ -218,6 +229,15 @@ class MfcController:
                               bool(saturated), "ok")
         self._sent(self.last.voltage)
         return self.last
+
+    def motors_held(self, t_from: float, t_to: float) -> None:
+        """The plant's watchdog held the motors off from ``t_from`` to ``t_to`` [s]
+        (:mod:`rotor_base.motors_held`): the next sample starts the law over from the pose
+        it measures (estimator and reference model), with the motors off as its last
+        input."""
+        del t_from, t_to
+        self.restart = True
+        self._sent(self._safe())
 
     def _sent(self, volt: tuple[float, float]) -> None:
         self.u_sent = (volt[0] + volt[1], volt[0] - volt[1])

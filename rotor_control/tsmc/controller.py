@@ -257,6 +257,18 @@ class TsmcController:
         if held:
             return TsmcOutput(self.last.voltage, self.last.tau, self.last.xi,
                               self.last.saturated, "hold")
+        self._motors_off()
+        return TsmcOutput((0.0, 0.0), (0.0, 0.0), self.last.xi, False, "safe")
+
+    def motors_held(self, t_from: float, t_to: float) -> None:
+        """The plant's watchdog held the motors off from ``t_from`` to ``t_to`` [s]
+        (:mod:`rotor_base.motors_held`): the law goes on from what the motors did, as after
+        its own safe output (0 V into the estimator, the command shaping from 0 V), not
+        from the command it last sent."""
+        del t_from, t_to
+        self._motors_off()
+
+    def _motors_off(self) -> None:
         # 0 V from here on: what the motors do now (the estimator's input), at the
         # last speeds the inversion used.
         p = self.params
@@ -264,4 +276,3 @@ class TsmcController:
             self.shaped = (0.0, 0.0)          # the shaping goes on from what the motors get
         self.v_applied = np.array([p.motor_main.torque(0.0, self.w_last[0]),
                                    p.motor_tail.torque(0.0, self.w_last[1])]) - self.tau_star
-        return TsmcOutput((0.0, 0.0), (0.0, 0.0), self.last.xi, False, "safe")
