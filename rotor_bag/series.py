@@ -131,5 +131,5 @@ def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
     filled = np.maximum.accumulate(filled)
     held = np.where(filled[:, None] >= 0, volts[np.maximum(filled, 0)], 0.0)
     offsets = [number(run, f"{n}_offset", "the run info", text=True) for n in ("pitch", "yaw")]
-    at_limit = np.any((held <= lo) | (held >= hi), axis=1)
+    at_limit = contract.at_limit(held, contract.TRMS.voltage_limits)
     return TrmsLoop(t_enc, angles + offsets, held, at_limit, "motor_voltage")

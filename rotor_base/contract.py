@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 TOPIC_ENCODERS = "encoders"
 TOPIC_TACHOMETERS = "tachometers"
 TOPIC_MOTOR_VOLTAGE = "motor_voltage"
@@ -60,6 +63,27 @@ class RigContract:
     sample_period: float
     voltage_limits: tuple[tuple[float, float], ...]
     watchdog_timeout: float = 0.1
+
+
+def at_limit(volts: ArrayLike, limits: tuple[tuple[float, float], ...]) -> NDArray[np.bool_]:
+    """Whether a command is saturated by the contract's rule: an entry at or beyond its
+    limit, whoever clipped it (the rule of ``simulate``, ``rig --controller``, the
+    scorecard and ``bag_review``, which see only the contract's topics).
+
+    Parameters
+    ----------
+    volts : array_like, shape (n,) or (k, n)
+        One command, or one per row [V].
+    limits : tuple of (float, float), n of them
+        Per entry, the lowest and highest voltage [V] (``RigContract.voltage_limits``).
+
+    Returns
+    -------
+    ndarray of bool, shape () or (k,)
+    """
+    v = np.asarray(volts, dtype=float)
+    lo, hi = np.array(limits, dtype=float).T
+    return np.any((v <= lo) | (v >= hi), axis=-1)
 
 
 TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"),

@@ -143,8 +143,8 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
         if out is None:
             counts["unanswered_samples"] += 1
             held = emulated.voltage
-            at_limit = any(v <= lo or v >= hi for v, (lo, hi) in zip(held, limits, strict=True))
-            rows.append((t, *sample.angles, *sample.speeds, *held, float(at_limit), 0.0, 0.0))
+            rows.append((t, *sample.angles, *sample.speeds, *held,
+                         float(contract.at_limit(held, limits)), 0.0, 0.0))
             return None
         volts, _ = command_of(out, sample.t)
         held_motors.answered(t)
@@ -158,9 +158,8 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
         # not used: a law that clips to the limit itself would otherwise count 0 % here
         # and 28 % over DDS for the same run, as a new user saw.)
         held = emulated.voltage
-        at_limit = any(v <= lo or v >= hi for v, (lo, hi) in zip(held, limits, strict=True))
-        rows.append((t, *sample.angles, *sample.speeds, *held, float(at_limit),
-                     float(clamped), float(rejected)))
+        rows.append((t, *sample.angles, *sample.speeds, *held,
+                     float(contract.at_limit(held, limits)), float(clamped), float(rejected)))
         return None
 
     run_lockstep(core, emulated.read, answer)

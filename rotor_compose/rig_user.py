@@ -118,7 +118,7 @@ def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.nda
                 held = np.clip(a, lo, hi)
         # Saturated: the command held is at a limit, whoever clipped it (the law itself,
         # as TSMC does, or the plant): the same test for every controller.
-        at_limit = float(np.any((held <= lo) | (held >= hi)))
+        at_limit = float(contract.at_limit(held, limits))
         rows.append([stamp_seconds(ns - stamps[0]), *enc[ns][:2], *tach[ns][:2], *held,
                      at_limit, beyond, rejected])
     return np.array(rows)
