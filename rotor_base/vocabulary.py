@@ -103,7 +103,10 @@ FIGURES: tuple[Figure, ...] = (
            "(0.5 V) [-, printed in %]; and `hf_rms`, the RMS of the command above "
            "`cutoff_hz` (25 Hz) [V]. Taken over the holding phases (TRMS: before the event "
            "and from settling on; helicopter: the whole run) and, under `whole_run`, over "
-           "the whole run, transients included. `rotor_base.metrics.chatter_summary`."),
+           "the whole run, transients included (the scorecard's columns `hf_*` are the "
+           "holding phases' RMS above 25 Hz, `dV_*`, `p99_*`, `max_*`, `big_*` the whole "
+           "run's mean, p99, max |dV| and share of steps above 0.5 V, `*_m` main, `*_t` "
+           "tail). `rotor_base.metrics.chatter_summary`."),
     Figure("recording_span", "recording span", "s", "",
            "A bag: time from the first to the last message the recorder received "
            "(receive times, wall clock), start-up and shutdown of the graph included. In "

@@ -45,7 +45,12 @@ COLUMNS = (("settling_time", "settle[s]", "{:.3f}"), ("rms_pitch", "rms_p", "{:.
            ("rms_yaw", "rms_y", "{:.4f}"), ("peak_pitch", "peak_p", "{:.4f}"),
            ("peak_yaw", "peak_y", "{:.4f}"), ("effort_main", "eff_m[V]", "{:.3f}"),
            ("effort_tail", "eff_t[V]", "{:.3f}"), ("chatter_main", "hf_m[V]", "{:.4f}"),
-           ("chatter_tail", "hf_t[V]", "{:.4f}"), ("saturated", "sat[%]", "{:.1f}"),
+           ("chatter_tail", "hf_t[V]", "{:.4f}"),
+           ("dv_mean_main", "dV_m[V]", "{:.4f}"), ("dv_mean_tail", "dV_t[V]", "{:.4f}"),
+           ("dv_p99_main", "p99_m[V]", "{:.3f}"), ("dv_p99_tail", "p99_t[V]", "{:.3f}"),
+           ("dv_max_main", "max_m[V]", "{:.3f}"), ("dv_max_tail", "max_t[V]", "{:.3f}"),
+           ("big_steps_main", "big_m[%]", "{:.2f}"), ("big_steps_tail", "big_t[%]", "{:.2f}"),
+           ("saturated", "sat[%]", "{:.1f}"),
            ("clamped", "clamped", "{:d}"), ("rejected", "rejected", "{:d}"),
            ("watchdog_trips", "watchdog", "{:d}"), ("unanswered", "unanswered", "{:d}"))
 
@@ -73,17 +78,35 @@ def figures(s: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
     c = info.get("plant_counters", {})
     answered = commands_taken(c)
     chatter = (s.get("chatter") or {}).get("hf_rms") or {"main": None, "tail": None}
+    run = (s.get("chatter") or {}).get("whole_run") or {}
     return {"settling_time": s["settling_time"],
             "rms_pitch": s["rms_error"]["pitch"], "rms_yaw": s["rms_error"]["yaw"],
             "peak_pitch": s["peak_error"]["pitch"], "peak_yaw": s["peak_error"]["yaw"],
             "effort_main": s["control_effort_rms"][0],
             "effort_tail": s["control_effort_rms"][1],
             "chatter_main": chatter["main"], "chatter_tail": chatter["tail"],
+            **_whole_run_chatter(run),
             "saturated": 100.0 * s["saturation_fraction"],
             "clamped": c.get("clamped", 0),
             "rejected": c.get("rejected_length", 0) + c.get("rejected_nonfinite", 0),
             "watchdog_trips": c.get("watchdog_trips", 0),
             "unanswered": max(0, c.get("samples", 0) - answered)}
+
+
+#: The whole run's chatter columns (docs/chatter.md, issue 27): key prefix, the figure of
+#: :func:`rotor_base.metrics.chatter_summary` and its scale (the share is printed in %).
+WHOLE_RUN_CHATTER = (("dv_mean", "mean_abs_dv", 1.0), ("dv_p99", "p99_abs_dv", 1.0),
+                     ("dv_max", "max_abs_dv", 1.0), ("big_steps", "large_step_fraction", 100.0))
+
+
+def _whole_run_chatter(run: dict[str, Any]) -> dict[str, float | None]:
+    """The whole run's chatter per motor, transients included, as the table's columns."""
+    out: dict[str, float | None] = {}
+    for prefix, key, scale in WHOLE_RUN_CHATTER:
+        for motor in ("main", "tail"):
+            value = (run.get(key) or {}).get(motor)
+            out[f"{prefix}_{motor}"] = None if value is None else scale * value
+    return out
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -101,14 +124,17 @@ def format_table(card: dict[str, Any]) -> str:
              + (f"every run {head['duration']:g} s" if head["duration"] else "duration theirs")
              + f"), rotor_rig {head['version']}",
              "  figures from the contract's topics alone (docs/figures.md); settle: '-' never "
-             "settled within the run"]
+             "settled within the run; hf: rms above 25 Hz while holding; dV, p99, max: the "
+             "command's steps |V(k) - V(k-1)| over the whole run, mean per sample, 99th "
+             "percentile, largest; big: share of steps above 0.5 V"]
     names = [r["controller"] for r in card["rows"]]
     width = max(10, *(len(n) for n in names))
+    cols = [(k, h, f, max(8, len(h))) for k, h, f in COLUMNS]
     lines.append(f"{'controller':{width}s} {'scenario':17s} seed " +
-                 " ".join(f"{h:>10s}" for _, h, _ in COLUMNS))
+                 " ".join(f"{h:>{w}s}" for _, h, _, w in cols))
     for r in card["rows"]:
         lines.append(f"{r['controller']:{width}s} {r['scenario']:17s} {r['seed']:4d} " +
-                     " ".join(f"{_cell(r[k], f):>10s}" for k, _, f in COLUMNS))
+                     " ".join(f"{_cell(r[k], f):>{w}s}" for k, _, f, w in cols))
         lines.extend(f"{'':{width}s}   {fault}" for fault in r["faults"])
     return "\n".join(lines)
 

@@ -61,6 +61,14 @@ def test_the_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros_env, tmp_p
         assert row["peak_yaw"] == want["peak_error"]["yaw"]
         assert row["effort_main"] == want["control_effort_rms"][0]
         assert row["saturated"] == pytest.approx(100.0 * want["saturation_fraction"])
+        # Issue 27: the whole run's chatter, transients included, per motor.
+        run = want["chatter"]["whole_run"]
+        for motor in ("main", "tail"):
+            assert row[f"dv_mean_{motor}"] == run["mean_abs_dv"][motor]
+            assert row[f"dv_p99_{motor}"] == run["p99_abs_dv"][motor]
+            assert row[f"dv_max_{motor}"] == run["max_abs_dv"][motor]
+            assert row[f"big_steps_{motor}"] == pytest.approx(
+                100.0 * run["large_step_fraction"][motor], abs=1e-12)
         assert (row["clamped"], row["rejected"], row["watchdog_trips"], row["unanswered"],
                 row["faults"]) == (0, 0, 0, 0, [])
     for name in ("scorecard.txt", "scorecard.csv", "scorecard.json", "overlay.png"):
