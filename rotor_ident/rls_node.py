@@ -34,7 +34,7 @@ from rotor_base.paramspec import spec
 from rotor_base.stamps import msg_ns, split_ns, stamp_seconds
 from rotor_ident.identifier import HeliIdentifier, IdentParams
 from rotor_ident.pairing import InputPairing, PairedSample
-from rotor_ros.links import Link, LinkGate
+from rotor_ros.links import Heard, Link, LinkGate
 from rotor_ros.messages import joint_state, pick
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
@@ -53,7 +53,8 @@ class RlsNodeParams:
                               "not only after an update (lock-step: mfc_node's "
                               "wait_for_estimates waits for it; set by `rig --mode "
                               "lockstep`); the identifier then subscribes the samples only "
-                              "once rls_estimates reaches the controller")
+                              "once rls_estimates reaches the controller and the "
+                              "controller's mfc_state reaches the identifier")
     peer_wait_timeout: float = spec(5.0, "every_sample: subscribe the samples anyway after "
                                     "this long (wall) without a controller (a node that "
                                     "publishes mfc_state) matched on rls_estimates [s]",
@@ -79,18 +80,21 @@ class RlsNode(Node):
         deep = contract_qos(depth=1000)
         self.pub_est = self.create_publisher(JointState, contract.TOPIC_RLS_ESTIMATES, pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        sub_state = self.create_subscription(JointState, contract.TOPIC_MFC_STATE,
+                                             self._on_state, deep)
         self.gate: LinkGate | None = None
         if self.node_params.every_sample:
-            # The controller waits for each verdict: the first must reach it
-            # (rotor_ros.links). The plant waits for this subscription.
-            self.gate = LinkGate(self, [Link(self.pub_est, contract.TOPIC_MFC_STATE)],
+            # The controller waits for each verdict: the first must reach it, and its
+            # first mfc_state must reach us, or every sample waits for it (rotor_ros.links).
+            # The plant waits for the samples' subscription.
+            self.gate = LinkGate(self, [Link(self.pub_est, contract.TOPIC_MFC_STATE),
+                                        Heard(sub_state, contract.TOPIC_MFC_STATE)],
                                  self.node_params.peer_wait_timeout,
                                  lambda: self._subscribe_samples(deep))
         else:
             self._subscribe_samples(deep)
         self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
                                  self._on_command, deep)
-        self.create_subscription(JointState, contract.TOPIC_MFC_STATE, self._on_state, deep)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(0.5, self._publish_diagnostics)
         self.get_logger().info(f"identifier up: {self.params.form} form, "

@@ -44,7 +44,7 @@ from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.staleness import SampleAgeParams, is_stale
 from rotor_base.stamps import msg_ns, msg_seconds
 from rotor_ros.diagnostics import controller_diagnostics
-from rotor_ros.links import PLANT_LINK, Link, LinkGate, PlantLinkParams
+from rotor_ros.links import PLANT_LINK, Heard, Link, LinkGate, PlantLinkParams
 from rotor_ros.messages import pick
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
@@ -111,15 +111,18 @@ class ControllerShell(Node):
         raise NotImplementedError
 
     def make_publishers(self, qos: QoSProfile) -> None:
-        """Create the law's own publishers (a state topic); none by default."""
+        """Create the law's own publishers (a state topic), and any subscription that
+        :meth:`join_links` names; none by default."""
 
     def publish_extra(self, enc: JointState, out: Any) -> None:
         """Publish what the law adds to its answer to ``enc`` (a state topic stamped
         with the sample); nothing by default."""
 
-    def join_links(self) -> list[Link]:
+    def join_links(self) -> list[Link | Heard]:
         """What must be matched before the node takes the samples: ``motor_voltage``
-        with the plant; a law adds the links its answers depend on."""
+        with the plant; a law adds the links its answers depend on (its writers that
+        must reach a peer, its readers that must hear one: subscriptions made in
+        :meth:`make_publishers`, which runs before the gate)."""
         return [Link(self.pub_cmd, PLANT_LINK, patient=True)]
 
     def join_timeout(self, link: PlantLinkParams) -> float:

@@ -20,6 +20,15 @@ plant's reader only later, so the first answer reached nobody and the plant wait
 ``lockstep_timeout`` for it (10 s at load 7, then the run was one sample late). Each of
 our controllers therefore gates its samples on :data:`PLANT_LINK` too
 (:class:`PlantLinkParams`).
+
+A writer's match is one side of it. Discovery runs on each side apart, so a writer can
+count a reader that has not yet matched the writer back; the reader drops what comes
+from a writer it does not know, and a volatile reader does not ask for it again once it
+does. Measured: in a loaded suite the identifier never heard the controller's first
+``mfc_state``, although the controller's writer counted its reader; the identifier held
+each later sample for it, and the controller waited 5 s for 49 verdicts in a row. A
+node of a link therefore also waits for its own readers of the peer's messages
+(:class:`Heard`): the node can see its reader's side, and the peer its writer's.
 """
 
 from __future__ import annotations
@@ -30,7 +39,8 @@ from dataclasses import dataclass
 
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from rotor_base import contract
 from rotor_base.paramspec import spec
@@ -86,7 +96,32 @@ class Link:
     patient: bool = False
 
 
-def link_peers(node: Node, link: Link) -> set[str]:
+@dataclass(frozen=True)
+class Heard:
+    """A reader that must hear the peer: matched with every writer of its topic that can
+    match it, among them one of the nodes that publish ``peer_topic``.
+
+    Attributes
+    ----------
+    reader : rclpy.subscription.Subscription
+        The node's subscription (reliable, volatile) of the peer's messages.
+    peer_topic : str
+        As :attr:`Link.peer_topic`.
+    patient : bool
+        As :attr:`Link.patient`.
+    """
+
+    reader: Subscription
+    peer_topic: str
+    patient: bool = False
+
+
+def type_name(msg_type: type) -> str:
+    """A message class's ROS type name, as the graph gives it: ``sensor_msgs/msg/JointState``."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+def link_peers(node: Node, link: Link | Heard) -> set[str]:
     """Fully qualified names of the nodes (other than ``node``) that publish the peer topic."""
     peers = {fqn(i.node_namespace, i.node_name) for i in
              node.get_publishers_info_by_topic(node.resolve_topic_name(link.peer_topic))}
@@ -94,17 +129,22 @@ def link_peers(node: Node, link: Link) -> set[str]:
     return peers
 
 
-def link_missing(node: Node, link: Link) -> str:
+def link_missing(node: Node, link: Link | Heard) -> str:
     """What the link still lacks ('' if nothing).
 
-    The writer must have a subscription from a node that publishes ``peer_topic``, and be
-    matched with every reader of its topic that can match it (a transient-local reader
-    never matches a volatile writer: not waited for).
+    :class:`Link`: the writer must have a subscription from a node that publishes
+    ``peer_topic``, and be matched with every reader of its topic that can match it (a
+    transient-local reader never matches a volatile writer: not waited for).
+    :class:`Heard`: the reader must have a writer of its type from such a node, and be
+    matched with every writer of its topic that can match it (a best-effort writer or one
+    of another type never matches a reliable reader: not waited for).
     """
-    topic = link.writer.topic_name
     peers = link_peers(node, link)
     if not peers:
         return f"a publisher of {node.resolve_topic_name(link.peer_topic)}"
+    if isinstance(link, Heard):
+        return _reader_missing(node, link.reader, peers)
+    topic = link.writer.topic_name
     readers = [i for i in node.get_subscriptions_info_by_topic(topic)
                if i.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
     names = {fqn(i.node_namespace, i.node_name) for i in readers}
@@ -115,6 +155,20 @@ def link_missing(node: Node, link: Link) -> str:
     return ""
 
 
+def _reader_missing(node: Node, reader: Subscription, peers: set[str]) -> str:
+    topic = reader.topic_name
+    ours = type_name(reader.msg_type)
+    writers = [i for i in node.get_publishers_info_by_topic(topic)
+               if i.topic_type == ours
+               and i.qos_profile.reliability != ReliabilityPolicy.BEST_EFFORT]
+    names = {fqn(i.node_namespace, i.node_name) for i in writers}
+    if not peers & names:
+        return f"{', '.join(sorted(peers))} to publish {topic} ({ours})"
+    if reader.get_publisher_count() < len(writers):
+        return f"our reader of {topic} to match its writers"
+    return ""
+
+
 class LinkGate:
     """Calls ``join`` once every link reaches its peer (steadily), or ``timeout`` s after
     the peers of the patient links exist.
@@ -122,7 +176,7 @@ class LinkGate:
     Parameters
     ----------
     node : rclpy.node.Node
-    links : sequence of Link
+    links : sequence of Link or Heard
     timeout : float
         Wall seconds after which ``join`` is called anyway, with a warning (the peer is
         not running: the node must not hold the rig for good).
@@ -130,7 +184,7 @@ class LinkGate:
         What the node does then (subscribe the samples).
     """
 
-    def __init__(self, node: Node, links: Sequence[Link], timeout: float,
+    def __init__(self, node: Node, links: Sequence[Link | Heard], timeout: float,
                  join: Callable[[], None]) -> None:
         self.node = node
         self.links = tuple(links)

@@ -108,3 +108,57 @@ def test_a_gate_joins_once_whatever_ticks_come_after(ros_node) -> None:
     for _ in range(3):
         gate._check()                       # the late ticks themselves
     assert joins == [1]
+
+
+@pytest.mark.parametrize("deaf", ["wrong_type", "best_effort"])
+def test_the_identifier_takes_samples_only_once_it_hears_the_controller(
+        deaf, procs, ros_node) -> None:
+    """Both sides of each match: in adaptive lock-step the identifier's verdicts reach the
+    controller (its writer's side) and the controller's ``mfc_state`` reaches the
+    identifier (its reader's side). A loaded suite had the controller's writer count the
+    identifier's reader before that reader knew the writer: the first states were lost
+    and the controller waited 5 s for each of 49 verdicts. Here the controller (the test
+    process) publishes ``mfc_state`` in a way the identifier's reader cannot match, as
+    a writer that reader has not matched is to it: the identifier must not take the
+    samples until a writer it hears comes."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.qos import ReliabilityPolicy
+
+    ns = contract.HELI3DOF.namespace
+    qos = contract_qos()
+    heard = {"waiting": ""}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "rls_node: identifier":
+                heard["waiting"] = {kv.key: kv.value for kv in st.values}.get("waiting_for", "")
+
+    ros_node.create_subscription(DiagnosticArray, f"{ns}/diagnostics", on_diag, qos)
+    # The deaf writer in a participant of its own (one participant keeps a topic's first
+    # type for good), which needs no spinning: discovery runs in DDS's own threads.
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_node.context.get_domain_id())
+    stray_node = rclpy.create_node("stray_controller", namespace=ns, context=ctx)
+    if deaf == "wrong_type":
+        stray_node.create_publisher(Float64MultiArray, "mfc_state", qos)
+    else:
+        best_effort = contract_qos()
+        best_effort.reliability = ReliabilityPolicy.BEST_EFFORT
+        stray_node.create_publisher(JointState, "mfc_state", best_effort)
+    stray_node.create_subscription(JointState, "rls_estimates", lambda _m: None, qos)
+    procs.node("rotor_ident.rls_node", "-p", "every_sample:=true",
+               "-p", "peer_wait_timeout:=120.0", params_file=CONFIG / "rls.yaml")
+
+    def identifier_takes_samples() -> bool:
+        return any(i.node_name == "rls_node"
+                   for i in ros_node.get_subscriptions_info_by_topic(f"{ns}/encoders"))
+
+    # Its verdicts reach us (the writer's side holds); our states cannot reach it.
+    assert ros_node.spin_until(lambda: "mfc_state" in heard["waiting"], 60), heard
+    assert not identifier_takes_samples()
+    stray_node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    ros_node.create_subscription(JointState, f"{ns}/rls_estimates", lambda _m: None, qos)
+    ros_node.create_publisher(JointState, f"{ns}/mfc_state", qos)
+    assert ros_node.spin_until(identifier_takes_samples, 60), heard

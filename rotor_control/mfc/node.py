@@ -34,7 +34,7 @@ from rotor_base.stamps import msg_ns
 from rotor_control.mfc.controller import MfcController, MfcOutput, MfcParams
 from rotor_control.mfc.estimates import EstimateInbox, MfcNodeParams
 from rotor_ros.controller_shell import ControllerShell
-from rotor_ros.links import Link, PlantLinkParams
+from rotor_ros.links import Heard, Link, PlantLinkParams
 from rotor_ros.messages import joint_state, pick
 from rotor_ros.qos import contract_qos
 from rotor_ros.runner import run_node
@@ -65,9 +65,6 @@ class MfcNode(ControllerShell):
                          hardware_id="mfc")
         self.counts.update(guarded_samples=0, estimates_used=0, estimates_rejected=0,
                            estimate_waits_timed_out=0)
-        if self.node_params.adaptation:
-            self.create_subscription(JointState, contract.TOPIC_RLS_ESTIMATES,
-                                     self._on_estimates, contract_qos(depth=100))
         if self.inbox.wait:
             self.create_timer(0.05, self._check_wait)
         self.get_logger().info(f"model-following controller, adaptation "
@@ -83,15 +80,20 @@ class MfcNode(ControllerShell):
         return self.ctrl
 
     def make_publishers(self, qos: QoSProfile) -> None:
-        """``mfc_state``."""
+        """``mfc_state``, and with adaptation the subscription of the identifier's
+        estimates (here, before the shell's gate, which waits for it in lock-step)."""
         self.pub_state = self.create_publisher(JointState, contract.TOPIC_MFC_STATE, qos)
+        self.sub_estimates = (self.create_subscription(
+            JointState, contract.TOPIC_RLS_ESTIMATES, self._on_estimates,
+            contract_qos(depth=100)) if self.node_params.adaptation else None)
 
-    def join_links(self) -> list[Link]:
-        """With ``wait_for_estimates`` the identifier must hear ``mfc_state`` too, or its
-        verdicts stall (rotor_ros.links)."""
-        links = super().join_links()
-        if self.inbox.wait:
-            links.append(Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES))
+    def join_links(self) -> list[Link | Heard]:
+        """With ``wait_for_estimates`` the identifier must hear ``mfc_state`` and we its
+        verdicts, or they stall (rotor_ros.links)."""
+        links: list[Link | Heard] = [*super().join_links()]
+        if self.inbox.wait and self.sub_estimates is not None:
+            links += [Link(self.pub_state, contract.TOPIC_RLS_ESTIMATES),
+                      Heard(self.sub_estimates, contract.TOPIC_RLS_ESTIMATES)]
         return links
 
     def join_timeout(self, link: PlantLinkParams) -> float:
