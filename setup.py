@@ -4,6 +4,7 @@ rotor_compose, and their subpackages) and every executable, so that ``ros2 run r
 <exe>`` finds them all."""
 
 import re
+import runpy
 from glob import glob
 from pathlib import Path
 
@@ -15,29 +16,23 @@ PACKAGE = "rotor_plant"
 VERSION = re.search(r"<version>([^<]+)</version>",
                     (Path(__file__).parent / "package.xml").read_text()).group(1)
 
-NODES = {
-    "trms_node": "rotor_plant.trms.node:main",
-    "tsmc_node": "rotor_control.tsmc.node:main",
-    "law_node": "rotor_control.law_node:main",
-    "heli3dof_node": "rotor_plant.heli3dof.node:main",
-    "mfc_node": "rotor_control.mfc.node:main",
-    "rls_node": "rotor_ident.rls_node:main",
-    "mcap_recorder": "rotor_bag.recorder_node:main",
-    "bag_replay": "rotor_bag.replay_node:main",
-    "foxglove_bridge": "rotor_bag.foxglove_node:main",
-    "trms_udp_driver": "rotor_plant.udp_driver_node:main",
+# Every executable, and which need ROS 2, in one table the package also uses at run time
+# (rotor_compose/entry.py, which imports only the standard library: read by path here).
+ENTRY = runpy.run_path(str(Path(__file__).parent / "rotor_compose" / "entry.py"))
+
+# What each offline tool imports beyond the core (issue 26; README, "Without ROS").
+# requirements.txt stays the full development set, ROS 2 wheels included.
+BAGS = ["mcap", "zstandard", "lz4", "rosbags"]
+EXTRAS = {
+    "review": [*BAGS, "matplotlib"],            # bag_review (--plot), bag_repair, paper plots
+    "analysis": ["control", "matplotlib"],      # rotor_analysis
+    # rotor_calibrate: its fits simulate the model thousands of times; the kernels as
+    # plain Python take minutes where numba's take seconds (an 8 s bag: over 300 s).
+    "calibration": [*BAGS, "numba"],
+    "jit": ["numba"],                           # compiled kernels (optional, faster)
+    "dask": ["distributed"],                    # rotor_sim --dask
 }
-TOOLS = {
-    "rotor_analysis": "rotor_compose.analysis:main",
-    "rotor_sim": "rotor_compose.sim:main",
-    "rig": "rotor_compose.rig:main",
-    "bag_review": "rotor_compose.review_fit:main",
-    "contract_check": "rotor_compose.contract_check_node:main",
-    "rotor_calibrate": "rotor_compose.calibrate:main",
-    "bag_repair": "rotor_bag.repair:main",
-    "trms_udp_firmware": "rotor_plant.udp_firmware:main",
-    "trms_udp_pair": "rotor_compose.udp_pair:main",
-}
+EXTRAS["offline"] = sorted({p for k in ("review", "analysis", "calibration") for p in EXTRAS[k]})
 
 setup(
     name=PACKAGE,
@@ -50,11 +45,13 @@ setup(
          + glob("config/*.json")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
-    install_requires=["setuptools", "numpy", "scipy", "pyyaml"],
+    # rotor_sim's closed loops and Monte Carlo (its progress bar: tqdm) need no more.
+    install_requires=["setuptools", "numpy", "scipy", "pyyaml", "tqdm"],
+    extras_require=EXTRAS,
     zip_safe=True,
     maintainer="rotor-rig developers",
     maintainer_email="rotor-rig@example.org",
     description="ROS 2 emulator of the TRMS and Quanser 3-DOF helicopter rigs",
     license="Apache-2.0",
-    entry_points={"console_scripts": [f"{k} = {v}" for k, v in {**NODES, **TOOLS}.items()]},
+    entry_points={"console_scripts": ENTRY["console_scripts"]()},
 )

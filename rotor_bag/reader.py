@@ -4,8 +4,7 @@ It reads the file front to back, chunk by chunk, so that a bag cut short by a
 hard kill (no summary, no footer) still gives every message of its complete
 chunks. Untrusted input is bounded: a record or chunk that declares more than
 ``limit`` bytes is refused before anything is allocated. Messages are decoded
-by the ROS type support itself (``rclpy.serialization``), independently of the
-``mcap_ros2`` and ``rosbags`` decoders.
+from the definitions stored in the bag, without ROS (:mod:`rotor_bag.cdr`).
 """
 
 from __future__ import annotations
@@ -27,7 +26,7 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader
 
-from rotor_bag import layout
+from rotor_bag import cdr, layout
 from rotor_bag import msgdefs as definitions
 from rotor_base import contract
 from rotor_base.bounded import brief, clip
@@ -181,6 +180,8 @@ class BagContents:
     ----------
     messages : dict of topic to list of (log_time ns, publish_time ns, cdr bytes)
     types : dict of topic to ``pkg/msg/Type``
+    schemas : dict of topic to (type name, schema encoding, schema bytes)
+        The message definitions the bag stores, which :func:`decode` decodes from.
     metadata : list of (name, mapping)
     complete : bool
         The file ended with its footer (closed cleanly).
@@ -196,6 +197,7 @@ class BagContents:
 
     messages: dict[str, list[tuple[int, int, bytes]]] = field(default_factory=dict)
     types: dict[str, str] = field(default_factory=dict)
+    schemas: dict[str, tuple[str, str, bytes]] = field(default_factory=dict, repr=False)
     metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
     complete: bool = False
     problem: str = ""
@@ -432,7 +434,10 @@ def _take(rec: Any, out: BagContents, channels: dict[int, Channel],
         schemas[rec.id] = rec
     elif isinstance(rec, Channel):
         channels[rec.id] = rec
-        out.types[rec.topic] = schemas[rec.schema_id].name if rec.schema_id in schemas else ""
+        schema = schemas.get(rec.schema_id)
+        out.types[rec.topic] = schema.name if schema is not None else ""
+        if schema is not None:
+            out.schemas[rec.topic] = (schema.name, schema.encoding, schema.data)
         out.messages.setdefault(rec.topic, [])
     elif isinstance(rec, Message):
         ch = channels.get(rec.channel_id)
@@ -476,7 +481,8 @@ def checked_type(bag: BagContents, topic: str) -> str:
 
 
 def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:
-    """``(log_time, message)`` of every message on ``topic``, decoded by rclpy.
+    """``(log_time, message)`` of every message on ``topic``, decoded from the definition
+    the bag stores (:mod:`rotor_bag.cdr`; no ROS needed).
 
     A message whose bytes do not decode (truncated, damaged) is skipped and
     counted in ``bag.skipped[topic]``: one bad message must not hide a run. A topic is
@@ -486,26 +492,28 @@ def decode(bag: BagContents, topic: str) -> list[tuple[int, Any]]:
     Raises
     ------
     BagError
-        The topic has no schema, its type is not an installed ROS message, or the topic
-        is the contract's and of another type than the contract's (its fields are not
-        what the readers of the topic expect).
+        The topic has no schema, or one that does not parse; a contract topic of another
+        type than the contract's, or whose stored definition is not ROS 2's (its fields
+        are not what the readers of the topic expect).
     BudgetError
         The bag's time budget ran out while decoding.
     """
-    # ROS lives in rotor_ros; imported here so that reading a bag's records needs none.
-    from rotor_ros.serde import deserialize
-
-    cls = message_class(checked_type(bag, topic))
+    ros_type = checked_type(bag, topic)
     if topic in bag.decoded:
         return list(bag.decoded[topic])
+    name, encoding, data = bag.schemas[topic]
+    try:
+        one = cdr.decoder(name, encoding, data, known=contract.topic_type(topic) is not None)
+    except cdr.SchemaError as err:
+        raise BagError(f"topic '{clip(topic)}' ({clip(ros_type)}): {err}") from err
     out = []
     skipped = 0
-    for k, (log_time, _, data) in enumerate(bag.messages.get(topic, ())):
+    for k, (log_time, _, raw) in enumerate(bag.messages.get(topic, ())):
         if bag.meter is not None and not k % _TIME_EVERY:
             bag.meter.check_time()
         try:
-            out.append((log_time, deserialize(data, cls)))
-        except Exception:  # the C type support raises anything on bad bytes
+            out.append((log_time, one(raw)))
+        except Exception:  # the generated decoder raises anything on bad bytes
             skipped += 1
     if skipped:
         bag.skipped[topic] = skipped

@@ -32,6 +32,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from rotor_bag import cdr
 from rotor_bag.figures import review
 from rotor_bag.prediction import Prediction, format_fit
 from rotor_bag.reader import (
@@ -234,17 +235,17 @@ def _cell(value: Any) -> Any:
 def _flatten(msg: Any, prefix: str = "") -> dict[str, Any]:
     """A message as flat columns (arrays: one column per element)."""
     out: dict[str, Any] = {}
-    fields = getattr(msg, "get_fields_and_field_types", None)
-    if fields is None:
+    names = cdr.fields(msg)
+    if names is None:
         return {prefix or "value": _cell(msg)}
-    for name in fields():
+    for name in names:
         value = getattr(msg, name)
         key = f"{prefix}{name}"
-        if hasattr(value, "get_fields_and_field_types"):
+        if cdr.fields(value) is not None:
             out.update(_flatten(value, key + "."))
         elif isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
-            items = list(value)
-            if items and hasattr(items[0], "get_fields_and_field_types"):
+            items = value.tolist() if hasattr(value, "tolist") else list(value)
+            if items and cdr.fields(items[0]) is not None:
                 for i, item in enumerate(items):
                     out.update(_flatten(item, f"{key}.{i}."))
             else:

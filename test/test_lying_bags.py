@@ -30,7 +30,7 @@ ENC, STATE = "/trms/encoders", "/trms/tsmc_state"
 
 
 def write_run(path: Path, *, enc_names=("pitch", "yaw"), state_names=STATE_NAMES,
-              enc_schema: bool = True,
+              enc_schema: bool = True, schema_text: bytes | None = None,
               state_stamp_offset: int = 0, params: dict[str, str] | None = None,
               truncate: int | None = None, extra: Callable[[Writer], None] | None = None,
               n: int = 300) -> Path:
@@ -40,7 +40,11 @@ def write_run(path: Path, *, enc_names=("pitch", "yaw"), state_names=STATE_NAMES
         w.start(profile="ros2", library="test")
         sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
                                 full_definition("sensor_msgs/msg/JointState").encode())
-        enc = w.register_channel(ENC, "cdr", sid if enc_schema else 0)
+        if schema_text is not None:     # the encoders' schema lies, tsmc_state's does not
+            sid_enc = w.register_schema("sensor_msgs/msg/JointState", "ros2msg", schema_text)
+        else:
+            sid_enc = sid
+        enc = w.register_channel(ENC, "cdr", sid_enc if enc_schema else 0)
         st = w.register_channel(STATE, "cdr", sid)
         w.add_metadata("ros_parameters", params or {
             "node": "/trms/tsmc_node", "parameters": "pitch_offset: 0.1\nyaw_offset: 0.0\n"})
@@ -88,8 +92,19 @@ LIES = {
     "a channel with no schema, listed": ({"extra": _no_schema}, (), 0, "/trms/mystery"),
     "a channel with no schema, exported": ({"extra": _no_schema}, ("--csv", "CSV"), 2,
                                            "has no schema"),
-    "a schema naming a module, not a message package": ({"extra": _zen}, ("--csv", "CSV"), 2,
-                                                        "this/msg/Zen"),
+    # Decoded from its own schema: no module of that name is looked for or imported.
+    "a schema naming a module, not a message package": ({"extra": _zen}, ("--csv", "CSV"), 0,
+                                                        "wrote 3 CSV files"),
+    # The contract's topics are read by field name: their stored definitions must be ROS's.
+    "encoders whose schema renames position": (
+        {"schema_text": full_definition("sensor_msgs/msg/JointState").replace(
+            "float64[] position", "float64[] angles").encode()}, (), 2,
+        "definition of sensor_msgs/msg/JointState is not ROS 2's"),
+    "encoders whose schema does not parse": (
+        {"schema_text": b"float64[ position\n"}, (), 2, "does not parse as ros2msg"),
+    "encoders whose schema is 2 MiB long": (
+        {"schema_text": b"# padding\n" * 200_000 + b"float64 x\n"}, (), 2,
+        "no ROS message definition is that long"),
     "ros_parameters metadata that is not YAML": (
         {"params": {"node": "/trms/tsmc_node", "parameters": "a: [1, 2\n"}}, (), 2,
         "not YAML"),
