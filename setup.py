@@ -31,6 +31,7 @@ EXTRAS = {
     "calibration": [*BAGS, "numba"],
     "jit": ["numba"],                           # compiled kernels (optional, faster)
     "dask": ["distributed"],                    # rotor_sim --dask
+    "gym": ["gymnasium"],                       # rotor_compose.gym_env
 }
 EXTRAS["offline"] = sorted({p for k in ("review", "analysis", "calibration") for p in EXTRAS[k]})
 
