@@ -90,7 +90,7 @@ class ControllerContext:
     Attributes
     ----------
     rig : str
-        ``trms``.
+        ``trms`` or ``heli3dof``.
     contract : rotor_base.contract.RigContract
         Joint and command names, in the order of the samples and of the command.
     sample_period : float
@@ -107,6 +107,11 @@ class ControllerContext:
         duration, event time); on a node, None.
     seed : int
         The run's seed (sensor noise; 0 on a node).
+    reference : object, optional
+        Helicopter: the scenario's reference (a ``rotor_base.reference_model.
+        ReferenceParams``: the square waves (23) and the reference model's poles), from
+        which ``rotor_base.reference_model.TrackingReference`` gives the reference signals
+        sample by sample, as the figures measure them; TRMS (regulation to hover): None.
     """
 
     rig: str
@@ -116,6 +121,7 @@ class ControllerContext:
     encoder_offsets: tuple[float, ...]
     scenario: Any = None
     seed: int = 0
+    reference: Any = None
 
 
 ControllerFactory = Callable[[ControllerContext], Controller]

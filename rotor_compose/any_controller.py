@@ -14,8 +14,12 @@ plant treats its answers as the plant node treats ``motor_voltage``: a command o
 wrong length or with a non-finite entry is rejected and counted (the previous voltage
 stays), one beyond the limits is clamped and counted.
 
-The TRMS only, so far: the helicopter's figures need the scenario's reference signals,
-which only the model-following controller makes today (issue 22).
+The helicopter's runs track the scenario's reference signals (the square waves (23)
+through the reference model, ``rotor_base.reference_model.TrackingReference``, the
+paper's reference in ``config/mfc.yaml`` unless another is given): the controller gets
+their parameters in its context and builds them itself, sample by sample, and the
+figures measure tracking against the same signals, from the encoder readings. Over DDS
+(``rig heli3dof --controller``) they are not handed over yet (issue 22).
 """
 
 from __future__ import annotations
@@ -30,8 +34,9 @@ from numpy.typing import NDArray
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
+from rotor_base.metrics import chatter_summary, tracking_summary
 from rotor_base.motors_held import MotorsHeld
-from rotor_base.paramspec import load_ros_params
+from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import (
     Controller,
     ControllerContext,
@@ -42,20 +47,26 @@ from rotor_base.protocols import (
     command_of,
     load_controller,
 )
+from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.resources import default_config
-from rotor_compose import trms_loop
+from rotor_compose import heli_loop, trms_loop
 from rotor_compose.engine import emulated_plant, run_lockstep
 from rotor_compose.scenarios import Scenario
+from rotor_plant.heli3dof.rig import HeliReading, HeliRig
 from rotor_plant.trms.rig import TrmsReading, TrmsRig
 
 #: Columns of :attr:`SimResult.rows` for the TRMS, one row per sample: what the contract
 #: carries (encoders, tachometers, the command) and how the plant took the command.
 TRMS_COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main",
                 "voltage_tail", "saturated", "clamped", "rejected")
+#: The helicopter's: the encoders, the reference (the model's outputs and the square
+#: waves), the command and how the plant took it.
+HELI_COLUMNS = ("t", "elevation", "pitch", "travel", "elevation_ref", "travel_ref", "u_m1",
+                "u_m2", "voltage_front", "voltage_back", "saturated", "clamped", "rejected")
 
 
-__all__ = ["TRMS_COLUMNS", "ControllerContext", "ControllerOutputError", "SimResult",
-           "load_controller", "simulate"]
+__all__ = ["HELI_COLUMNS", "TRMS_COLUMNS", "ControllerContext", "ControllerOutputError",
+           "SimResult", "load_controller", "paper_reference", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -74,7 +85,8 @@ class SimResult:
 def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
              scenario: str | Scenario | None = None, seed: int = 0,
              plant_params: str | Path | Mapping[str, Any] | None = None,
-             duration: float | None = None) -> SimResult:
+             duration: float | None = None,
+             reference: ReferenceParams | None = None) -> SimResult:
     """Run ``controller`` on the emulated rig through one scenario.
 
     Parameters
@@ -86,23 +98,28 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
         the motors off after ``command_timeout``), or a class or function that builds one
         from a :class:`ControllerContext`.
     rig : str
-        ``trms``.
+        ``trms`` or ``heli3dof``.
     scenario : str or Scenario, optional
-        A scenario of ``config/trms_scenarios.yaml`` by name, or one built by the caller
-        (default ``pitch_disturbance``). Its controller overrides are for ``tsmc_node``
-        and are not applied.
+        A scenario of ``config/<rig>_scenarios.yaml`` by name, or one built by the caller
+        (default ``pitch_disturbance``, ``nominal``). Its controller overrides are for our
+        controllers and are not applied.
     seed : int
         Seed of the sensor noise.
     plant_params : path or mapping, optional
         The plant's parameter file (or its flat parameters), default ``config/trms.yaml``.
     duration : float, optional
         Overrides the scenario's duration [s].
+    reference : ReferenceParams, optional
+        Helicopter: the reference to track (default: the paper's, ``reference`` of
+        ``config/mfc.yaml``).
 
     Returns
     -------
     SimResult
-        Rows of :data:`TRMS_COLUMNS` (one per sample, shape (n, 10)) and the figures of
-        docs/figures.md (the regulation figures, ``chatter``) with the plant's counters
+        Rows of :data:`TRMS_COLUMNS` (one per sample, shape (n, 10)) or
+        :data:`HELI_COLUMNS` (shape (n, 13)) and the figures of docs/figures.md (TRMS:
+        the regulation figures; helicopter: the tracking figures against the reference
+        model's outputs, from the readings; ``chatter``) with the plant's counters
         (``rejected_length``, ``rejected_nonfinite``, ``clamped_commands``,
         ``watchdog_trips``, ``unanswered_samples``).
 
@@ -114,17 +131,19 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     ControllerOutputError
         An answer that is not a command at all.
     """
-    if rig != "trms":
-        raise ConfigError(f"rig '{rig}': simulate() runs trms so far (the helicopter's "
-                          "reference signals come from mfc_node only; issue 22)")
+    if rig not in ("trms", "heli3dof"):
+        raise ConfigError(f"rig '{rig}': expected trms or heli3dof")
     from rotor_compose.sim import scenario_for
 
     sc = scenario if isinstance(scenario, Scenario) else scenario_for(rig, scenario, duration)
     if isinstance(scenario, Scenario) and duration is not None:
         sc = Scenario(sc.name, sc.description, duration, sc.event_time, sc.plant,
                       sc.controller)
+    node = f"{rig}_node"
     flat = (dict(plant_params) if isinstance(plant_params, Mapping) else
-            load_ros_params(plant_params or default_config("trms.yaml"), "trms_node"))
+            load_ros_params(plant_params or default_config(f"{rig}.yaml"), node))
+    if rig == "heli3dof":
+        return _simulate_heli(controller, sc, seed, flat, reference)
     plant = trms_loop.setup_plant(flat, sc, seed)
     emulated, core = emulated_plant(plant, TrmsRig, TrmsReading)
     context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
@@ -171,3 +190,59 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
                "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
                "watchdog_trips": c.watchdog_trips, **counts}
     return SimResult(TRMS_COLUMNS, run, summary)
+
+
+def paper_reference() -> ReferenceParams:
+    """The paper's reference (23) and reference model (4): ``config/mfc.yaml``'s."""
+    from rotor_control.mfc.controller import MfcParams
+
+    return build(MfcParams, load_ros_params(default_config("mfc.yaml"), "mfc_node")).reference
+
+
+def _simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                   flat: Mapping[str, Any], reference: ReferenceParams | None) -> SimResult:
+    """:func:`simulate` on the helicopter: the reference built beside the controller, as
+    the controller is told to build it, and the tracking figures against it."""
+    plant = heli_loop.setup_plant(flat, sc, seed)
+    emulated, core = emulated_plant(plant, HeliRig, HeliReading)
+    ref_params = reference if reference is not None else paper_reference()
+    limits = tuple(emulated.voltage_limits)
+    context = ControllerContext("heli3dof", contract.HELI3DOF, 1.0 / plant.node.sensor_rate,
+                                limits, (0.0, 0.0, 0.0), sc, seed, ref_params)
+    law = build_controller(controller, context)
+    track = TrackingReference(ref_params)
+    rows: list[tuple[float, ...]] = []
+    counts = {"clamped_commands": 0, "unanswered_samples": 0}
+    held_motors = MotorsHeld(plant.node.command_timeout)
+
+    def answer(t: float, r: HeliReading) -> Sequence[float] | None:
+        sample = as_sample(t, r)
+        ref = track.step(t, r.elevation, r.travel)
+        held_motors.before_answer(law, t)
+        out = law.command_for(sample)
+        verdict = ""
+        if out is None:
+            counts["unanswered_samples"] += 1
+        else:
+            volts, _ = command_of(out, sample.t)
+            held_motors.answered(t)
+            verdict = core.command(list(volts))
+            counts["clamped_commands"] += verdict == "clamped"
+        held = emulated.voltage
+        rows.append((t, *sample.angles, *ref.outputs, *ref.inputs, *held,
+                     float(contract.at_limit(held, limits)), float(verdict == "clamped"),
+                     float(verdict.startswith("rejected"))))
+        return None
+
+    run_lockstep(core, emulated.read, answer)
+    run = np.array(rows, dtype=float).reshape(-1, len(HELI_COLUMNS))
+    errors = run[:, [4, 5]] - run[:, [1, 3]]          # reference minus reading
+    volts = run[:, [8, 9]]
+    c = core.counters
+    summary = {"scenario": sc.name, "seed": seed,
+               **tracking_summary(run[:, 0], errors, volts, run[:, 10]),
+               # The helicopter tracks all the time: the whole run (docs/chatter.md).
+               "chatter": chatter_summary(run[:, 0], volts, ("front", "back")),
+               "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
+               "watchdog_trips": c.watchdog_trips, **counts}
+    return SimResult(HELI_COLUMNS, run, summary)

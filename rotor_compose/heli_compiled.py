@@ -22,10 +22,10 @@ from rotor_base.differentiator import differentiate_k
 from rotor_base.estimators import levant_k
 from rotor_base.heli_inputs import collective_differential, motor_voltages
 from rotor_base.jit import njit
+from rotor_base.reference_model import ref_advance_k, square_k
 from rotor_base.stamps import stamp_ns, stamp_seconds, time_seconds_k
 from rotor_control.mfc.controller import MfcController
 from rotor_control.mfc.law import mfc_law_k
-from rotor_control.mfc.reference_model import ref_advance_k, square_k
 from rotor_ident.ident_kernels import (
     DIFFERENTIAL,
     INTEGRAL_DISTURBANCE,

@@ -52,6 +52,27 @@ class HeliRunSetup:
     plant_flat: Mapping[str, Any]
 
 
+@dataclass(frozen=True)
+class HeliPlantSetup:
+    """Validated parameters of the emulated helicopter through one scenario (any
+    controller: :func:`rotor_compose.any_controller.simulate`)."""
+
+    node: PlantNodeParams
+    rig: HeliRigParams
+    scenario: Scenario
+    plant_flat: Mapping[str, Any]
+
+
+def setup_plant(plant_flat: Mapping[str, Any], scenario: Scenario, seed: int
+                ) -> HeliPlantSetup:
+    """The plant file, the scenario's plant overrides and the seed, validated."""
+    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
+            "stop_after": scenario.duration}
+    rig_flat, node_flat = split_params(HeliRigParams, flat)
+    return HeliPlantSetup(build(PlantNodeParams, node_flat), build(HeliRigParams, rig_flat),
+                          scenario, flat)
+
+
 def setup_run(plant_flat: Mapping[str, Any], mfc_flat: Mapping[str, Any],
               rls_flat: Mapping[str, Any], scenario: Scenario, seed: int,
               adaptation: str) -> HeliRunSetup:
@@ -59,15 +80,12 @@ def setup_run(plant_flat: Mapping[str, Any], mfc_flat: Mapping[str, Any],
 
     ``adaptation`` is ``none`` or one of the identifier's regressor forms.
     """
-    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
-            "stop_after": scenario.duration}
-    rig_flat, node_flat = split_params(HeliRigParams, flat)
-    node = build(PlantNodeParams, node_flat)
-    rig = build(HeliRigParams, rig_flat)
+    plant = setup_plant(plant_flat, scenario, seed)
     form = adaptation if adaptation != "none" else rls_flat.get("form", "integral")
     ident = build(IdentParams, {**rls_flat, "form": form})
     mfc = build(MfcParams, {**without_sched(mfc_flat), **scenario.controller})
-    return HeliRunSetup(node, rig, mfc, ident, adaptation, scenario, flat)
+    return HeliRunSetup(plant.node, plant.rig, mfc, ident, adaptation, scenario,
+                        plant.plant_flat)
 
 
 def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.float64]:

@@ -1,7 +1,7 @@
 """``rotor_sim``: closed-loop runs in one process, without ROS.
 
     rotor_sim trms [--scenario pitch_disturbance] [--seed N] [--json] [--csv FILE]
-    rotor_sim trms --controller my_pkg.my_law:MyController [--scenario ...] [--json]
+    rotor_sim trms|heli3dof --controller my_pkg.my_law:MyController [--scenario ...] [--json]
     rotor_sim heli3dof [--scenario nominal] [--adaptation none|differential|integral|
                        integral_disturbance] [--compare] [--json] [--csv FILE]
 
@@ -120,7 +120,7 @@ def _run_any(args: argparse.Namespace, scenario: Scenario) -> None:
                            **{k: summary[k] for k in ("rejected_length", "rejected_nonfinite",
                                                       "watchdog_trips")}}})
     emit_run(args, summary, res.rows, res.columns, lambda: "\n".join([
-        format_summary(f"rotor_sim trms --controller {args.controller}, scenario "
+        format_summary(f"rotor_sim {args.rig} --controller {args.controller}, scenario "
                        f"{scenario.name}, seed {args.seed} ({wall:.2f} s wall)", summary),
         "  plant: " + ", ".join(f"{k} {summary[k]}" for k in counters),
         *(f"  controller: {line}" for line in summary["controller_faults"])]))
@@ -225,11 +225,12 @@ def main(argv: Sequence[str] | None = None) -> None:
                                  epilog="The figures, their names and definitions: "
                                  "docs/figures.md.")
     add_run_arguments(ap)
-    ap.add_argument("--controller", metavar="MODULE:CLASS", help="trms: run your controller "
-                    "instead of TSMC (a class built from a ControllerContext, with "
+    ap.add_argument("--controller", metavar="MODULE:CLASS", help="run your controller "
+                    "instead of ours (a class built from a ControllerContext, with "
                     "command_for(sample); docs/controllers.md); the figures are computed "
-                    "from the contract's signals alone; with --runs, each run builds it "
-                    "anew")
+                    "from the contract's signals alone (heli3dof: against the scenario's "
+                    "reference, which the context describes); with --runs (trms), each "
+                    "run builds it anew")
     ap.add_argument("--compare", action="store_true", help="heli3dof: run no adaptation and "
                     "the three schemes, print the comparison table")
     ap.add_argument("--csv", help="write the per-sample trajectory to this CSV file (with "
@@ -255,9 +256,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.rig == "trms" and (args.compare or args.adaptation != "none"
                                or args.identifier_params):
         ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
-    if args.controller and (args.rig != "trms" or args.controller_params):
-        ap.error("--controller is for trms, and its parameters are its own (not "
-                 "--controller-params, which are tsmc_node's)")
+    if args.controller and (args.controller_params or args.adaptation != "none"
+                            or args.compare or args.identifier_params):
+        ap.error("--controller's parameters are its own (not --controller-params, which "
+                 "are our controller's), and it runs without our identifier (--adaptation, "
+                 "--compare, --identifier-params)")
     if args.compare and args.csv:
         ap.error("--csv writes one run; it does not combine with --compare")
     try:

@@ -194,13 +194,6 @@ def test_rotor_sim_runs_a_users_controller_and_prints_the_figures(tmp_path) -> N
     assert "settling time" in text
 
 
-def test_the_helicopter_is_refused_until_its_reference_is_published() -> None:
-    with pytest.raises(ConfigError, match="runs trms so far"):
-        simulate(Constant, "heli3dof")
-    res = run_module("rotor_compose.sim", "heli3dof", "--controller", "x:Y")
-    assert res.returncode == 2
-
-
 def test_a_scenario_object_and_a_duration_override_it(monkeypatch) -> None:
     sc = replace(scenario_for("trms", "pitch_disturbance", None), name="mine")
     res = simulate(Constant, "trms", sc, duration=0.2)

@@ -12,15 +12,15 @@ from scipy.linalg import expm
 
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params
-from rotor_control.mfc.controller import MfcController, MfcParams, check_model
-from rotor_control.mfc.law import gains_from_poles, mfc_law
-from rotor_control.mfc.reference_model import (
+from rotor_base.reference_model import (
     ReferenceModel,
     ReferenceParams,
     SquareWave,
     chain_row,
     companion,
 )
+from rotor_control.mfc.controller import MfcController, MfcParams, check_model
+from rotor_control.mfc.law import gains_from_poles, mfc_law
 from rotor_plant.heli3dof.model import HeliConstants, accelerations, derive_p
 
 P = (*derive_p(HeliConstants()), 0.0, 0.0, 0.0)

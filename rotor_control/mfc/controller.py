@@ -19,9 +19,9 @@ from rotor_base.excitation import Excitation, ExcitationParams
 from rotor_base.heli_inputs import motor_voltages
 from rotor_base.paramspec import spec
 from rotor_base.protocols import Sample
+from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_control.mfc.estimator import MfcEstimator, MfcEstimatorParams
 from rotor_control.mfc.law import LawOutput, gains_from_poles, mfc_law
-from rotor_control.mfc.reference_model import ReferenceModel, ReferenceParams
 
 # Nominal p1..p10 of Section 4.2 (rounded); config/mfc.yaml has the exact ones.
 _P_NOMINAL = (-1.3778, -2.0544, -0.0011628, 0.36047, 0.0, -6.1539, -0.022727, 2.0114,
@@ -133,7 +133,9 @@ class MfcController:
     def __init__(self, params: MfcParams) -> None:
         self.params = params
         self.gains = gains_from_poles(params.poles_elevation, params.poles_travel)
-        self.ref = ReferenceModel(params.reference)
+        self.track = TrackingReference(params.reference,
+                                       start_measured=params.reference_start == "measured")
+        self.ref = self.track.model
         self.estimator = MfcEstimator(params.estimator, params.differentiator_alpha)
         self.p = check_model((*params.nominal_p, *params.nominal_disturbance))
         self._p_array = np.array(self.p)
@@ -182,15 +184,9 @@ class MfcController:
         if not all(math.isfinite(v) for v in (t, eps, theta, phi)) or (
                 self.t_last is not None and t <= self.t_last):
             return self.bad_sample(t)
-        if self.t0 is None:
-            self.t0 = t
-            if self.params.reference_start == "measured":
-                self.ref.reset(eps, phi)
-            self.u_m = self.ref.inputs(0.0)
-        else:
-            # (t_last is set: this is not the first sample. A stamp of 0.0 is valid.)
-            self.ref.advance(t - float(self.t_last or 0.0), self.u_m)
-            self.u_m = self.ref.inputs(t - self.t0)
+        # The scenario's reference, as any controller gets it (rotor_base.reference_model).
+        self.u_m = self.track.step(t, eps, phi).inputs
+        self.t0 = t if self.t0 is None else self.t0
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t
         if self.restart:

@@ -6,6 +6,13 @@ elevation (``x_M1..x_M4 = eps_M .. eps_M'''``) and one for travel
 characteristic polynomial (s + 1)^4, so the last row of each K is
 ``(-1, -4, -6, -4)`` and the DC gain is 1: the reference output settles at the
 square wave's level.
+
+These are the helicopter scenario's reference signals, not only the model-following
+law's: :class:`TrackingReference` gives them sample by sample to any controller
+(``rotor_compose.any_controller.simulate``) and to the figures of any run, which measure
+tracking against the reference model's outputs. It lives here, beside the foundation,
+because the model-following law, the offline tools and a user's controller all use it
+and none may import another.
 """
 
 from __future__ import annotations
@@ -182,3 +189,70 @@ class ReferenceModel:
         if dt > 0:
             ad, bd = self._discrete(dt)
             ref_advance_k(ad, bd, self.x, float(u[0]), float(u[1]))
+
+
+@dataclass(frozen=True)
+class ReferenceSignals:
+    """The reference at one sample.
+
+    Attributes
+    ----------
+    outputs : tuple of float
+        ``(eps_M, phi_M)``, the reference model's elevation and travel [rad]: what the
+        figures measure tracking against.
+    rates : tuple of float
+        ``(eps_M', phi_M')`` [rad/s].
+    inputs : tuple of float
+        ``(u_M1, u_M2)``, the square waves (23) in force from this sample on [rad]: the
+        set-points.
+    state : tuple of float
+        The reference model's whole state ``x_M1..x_M8`` (outputs and their first three
+        derivatives per chain), for a law that follows the model itself.
+    """
+
+    outputs: tuple[float, float]
+    rates: tuple[float, float]
+    inputs: tuple[float, float]
+    state: tuple[float, ...]
+
+
+class TrackingReference:
+    """The scenario's reference signals, sample by sample, in the order the
+    model-following law takes them (Section 4.2).
+
+    The first sample starts the run's clock and (``start_measured``) the reference model
+    at rest at its measured elevation and travel; each later sample advances the model
+    exactly over the interval with the square waves of the previous sample held, then
+    reads the waves at the run time of this one.
+
+    Parameters
+    ----------
+    params : ReferenceParams
+        The square waves (23) and the reference model's poles.
+    start_measured : bool
+        Start the model at the first sample's angles (the default, ``reference_start:
+        measured``), else at zero.
+    """
+
+    def __init__(self, params: ReferenceParams, start_measured: bool = True) -> None:
+        self.model = ReferenceModel(params)
+        self.start_measured = start_measured
+        self.t0: float | None = None
+        self.t_last: float | None = None
+        self.u_m = (0.0, 0.0)
+
+    def step(self, t: float, eps: float, phi: float) -> ReferenceSignals:
+        """The reference at the sample taken at ``t`` [s] (after the previous one), whose
+        elevation and travel readings are ``eps``, ``phi`` [rad]."""
+        if self.t0 is None:
+            self.t0 = t
+            if self.start_measured:
+                self.model.reset(eps, phi)
+            self.u_m = self.model.inputs(0.0)
+        else:
+            self.model.advance(t - float(self.t_last if self.t_last is not None else t),
+                               self.u_m)
+            self.u_m = self.model.inputs(t - self.t0)
+        self.t_last = t
+        x = tuple(float(v) for v in self.model.x)
+        return ReferenceSignals((x[0], x[4]), (x[1], x[5]), self.u_m, x)
