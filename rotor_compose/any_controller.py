@@ -236,13 +236,18 @@ def _simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, see
 
     run_lockstep(core, emulated.read, answer)
     run = np.array(rows, dtype=float).reshape(-1, len(HELI_COLUMNS))
-    errors = run[:, [4, 5]] - run[:, [1, 3]]          # reference minus reading
-    volts = run[:, [8, 9]]
     c = core.counters
-    summary = {"scenario": sc.name, "seed": seed,
-               **tracking_summary(run[:, 0], errors, volts, run[:, 10]),
-               # The helicopter tracks all the time: the whole run (docs/chatter.md).
-               "chatter": chatter_summary(run[:, 0], volts, ("front", "back")),
+    summary = {"scenario": sc.name, "seed": seed, **heli_figures(run),
                "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
                "watchdog_trips": c.watchdog_trips, **counts}
     return SimResult(HELI_COLUMNS, run, summary)
+
+
+def heli_figures(run: NDArray[np.float64]) -> dict[str, Any]:
+    """The figures of any controller's helicopter run (rows of :data:`HELI_COLUMNS`): the
+    tracking figures, reference minus reading, and the command chatter, over the whole
+    run (the helicopter tracks all the time: docs/chatter.md)."""
+    errors = run[:, [4, 5]] - run[:, [1, 3]]
+    volts = run[:, [8, 9]]
+    return {**tracking_summary(run[:, 0], errors, volts, run[:, 10]),
+            "chatter": chatter_summary(run[:, 0], volts, ("front", "back"))}

@@ -24,6 +24,7 @@ EXECUTABLES: dict[str, tuple[str, bool]] = {
     "trms_node": ("rotor_plant.trms.node:main", True),
     "tsmc_node": ("rotor_control.tsmc.node:main", True),
     "law_node": ("rotor_control.law_node:main", True),
+    "heli_law_node": ("rotor_control.heli_law_node:main", True),
     "heli3dof_node": ("rotor_plant.heli3dof.node:main", True),
     "mfc_node": ("rotor_control.mfc.node:main", True),
     "rls_node": ("rotor_ident.rls_node:main", True),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -33,14 +33,25 @@ class Monitor(Node):
         qos = contract_qos(depth=1000)
         self.samples: dict[str, dict[int, list[float]]] = {t: {} for t in topics}
         self.commands = 0
-        # Each command by the stamp of the newest encoder sample seen when it came: the
-        # sample it answers (motor_voltage carries no stamp). For a controller that has
+        # Each command by the stamp of the sample it answers (motor_voltage carries no
+        # stamp): the newest encoder sample seen when it came. For a controller that has
         # no state topic of its own, the rows' voltages (rig --controller).
         self.answers: dict[int, list[float]] = {}
+        # In lock-step one answer per sample, and sample k+1 is sent only once k's answer
+        # reached the plant; but the answer to k+1 can reach this node before k+1 itself
+        # (two topics, two paths). An answer that comes while the newest sample here has
+        # its answer already is held for the next sample (a fast law over DDS: 142 of
+        # 1000 helicopter rows held the next sample's command before). A controller that
+        # answers a sample twice (a fault the plant counts, extra_answers, and rig names)
+        # shifts the rows after it by one sample.
+        self.lockstep = False
+        self._early: list[list[float]] = []
         for topic, field in topics.items():
             self.create_subscription(
                 JointState, topic,
-                lambda m, store=self.samples[topic], f=field: self._store(store, m, f), qos)
+                lambda m, store=self.samples[topic], f=field, t=topic: self._store(
+                    store, m, f, self._on_encoders if t == contract.TOPIC_ENCODERS
+                    else None), qos)
         self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
                                  self._on_cmd, qos)
         # The nodes' newest diagnostics, by status name: the run's counters (a lock-step
@@ -75,8 +86,18 @@ class Monitor(Node):
     def _on_cmd(self, msg: Float64MultiArray) -> None:
         self.commands += 1
         encoders = self.samples.get(contract.TOPIC_ENCODERS)
-        if encoders:
-            self.answers[next(reversed(encoders))] = [float(v) for v in msg.data]
+        data = [float(v) for v in msg.data]
+        if not encoders:
+            return
+        newest = next(reversed(encoders))
+        if self.lockstep and newest in self.answers:
+            self._early.append(data)
+        else:
+            self.answers[newest] = data
+
+    def _on_encoders(self, ns: int) -> None:
+        if self._early and ns not in self.answers:
+            self.answers[ns] = self._early.pop(0)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -93,9 +114,12 @@ class Monitor(Node):
         return total
 
     @staticmethod
-    def _store(into: dict[int, list[float]], msg: JointState, field: str) -> None:
+    def _store(into: dict[int, list[float]], msg: JointState, field: str,
+               then: Callable[[int], None] | None) -> None:
         ns = msg_ns(msg.header.stamp)
         into[ns] = [float(v) for v in getattr(msg, field)]
+        if then is not None:
+            then(ns)
 
 
 class MonitorSession:

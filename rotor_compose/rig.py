@@ -48,7 +48,7 @@ from rotor_compose.graph_run import (
 )
 from rotor_compose.heli_report import format_heli_summary
 from rotor_compose.recording_check import recording_gaps
-from rotor_compose.rig_user import misbehaviour, user_trms_graph
+from rotor_compose.rig_user import misbehaviour, user_heli_graph, user_trms_graph
 from rotor_compose.sim import add_run_arguments, emit_run, format_summary, scenario_for
 from rotor_control.mfc.estimates import MfcNodeParams
 
@@ -231,13 +231,13 @@ def main(argv: Sequence[str] | None = None) -> None:
     add_run_arguments(ap)
     ap.add_argument("--mode", choices=["realtime", "lockstep"],
                     help="plant time mode (default realtime; --scorecard: lockstep)")
-    ap.add_argument("--controller", metavar="CMD", action="append", help="trms: run your "
-                    "controller instead "
-                    "of tsmc_node: a command line (run in the rig's domain with --ros-args "
-                    "-r __ns:=/trms -p pitch_offset:=... -p yaw_offset:=... "
-                    "appended), or module:Class, a law run by law_node; "
-                    "the figures come from the contract's topics (docs/controllers.md); "
-                    "with --scorecard, once per controller")
+    ap.add_argument("--controller", metavar="CMD", action="append", help="run your "
+                    "controller instead of ours: a command line (run in the rig's domain "
+                    "with --ros-args -r __ns:=/RIG and, trms, -p pitch_offset:=... -p "
+                    "yaw_offset:=..., heli3dof, -p reference.*:=... (the scenario's "
+                    "reference) appended), or module:Class, a law run by law_node "
+                    "(heli_law_node); the figures come from the contract's topics "
+                    "(docs/controllers.md); with --scorecard (trms), once per controller")
     card = ap.add_argument_group("scorecard (trms)")
     card.add_argument("--scorecard", action="store_true", help="run our TSMC, the paper's "
                       "TSMC and each --controller through the standard scenarios over "
@@ -269,9 +269,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
-    if args.rig == "heli3dof" and (args.controller or args.scorecard):
-        ap.error("--controller and --scorecard run trms so far (the helicopter's reference "
-                 "signals are published by mfc_node only; issue 22)")
+    if args.rig == "heli3dof" and args.scorecard:
+        ap.error("--scorecard runs trms so far (the helicopter's rows need bag_review of "
+                 "its reference: issue 22)")
     controllers = args.controller or []
     if args.scorecard:
         _scorecard(ap, args, controllers)
@@ -282,7 +282,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     args.controller = controllers[0] if controllers else None
     try:
         if args.controller:
-            graph, summarize, text = user_trms_graph(args)
+            graph, summarize, text = (user_heli_graph if args.rig == "heli3dof"
+                                      else user_trms_graph)(args)
         else:
             graph, summarize, text = (heli_graph if args.rig == "heli3dof"
                                       else trms_graph)(args)

@@ -34,10 +34,16 @@ from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import load_ros_params
 from rotor_base.protocols import load_controller
+from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
-from rotor_compose import trms_loop
-from rotor_compose.any_controller import TRMS_COLUMNS
+from rotor_compose import heli_loop, trms_loop
+from rotor_compose.any_controller import (
+    HELI_COLUMNS,
+    TRMS_COLUMNS,
+    heli_figures,
+    paper_reference,
+)
 from rotor_compose.graph_run import Graph, NodeProc, Summary, Text, plant_status
 from rotor_compose.sim import format_summary, scenario_for
 
@@ -62,9 +68,10 @@ def _sys_path(path: list[str]) -> Iterator[None]:
         sys.path = saved
 
 
-def controller_command(spec: str) -> tuple[str, ...]:
-    """The command line of ``--controller SPEC``: ``module:Class`` runs ``law_node`` with
-    that law; anything else is a command line, split as a shell would.
+def controller_command(spec: str, rig: str = "trms") -> tuple[str, ...]:
+    """The command line of ``--controller SPEC``: ``module:Class`` runs ``law_node``
+    (``heli_law_node`` on the helicopter) with that law; anything else is a command line,
+    split as a shell would.
 
     Raises
     ------
@@ -78,8 +85,8 @@ def controller_command(spec: str) -> tuple[str, ...]:
         path = [*sys.path, os.getcwd()] if os.getcwd() not in sys.path else sys.path
         with _sys_path(path):
             load_controller(spec)
-        return (sys.executable, "-m", "rotor_control.law_node", "--ros-args",
-                "-p", f"law:={spec}")
+        node = "rotor_control.law_node" if rig == "trms" else "rotor_control.heli_law_node"
+        return (sys.executable, "-m", node, "--ros-args", "-p", f"law:={spec}")
     try:
         cmd = tuple(shlex.split(spec))
     except ValueError as err:
@@ -161,6 +168,82 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
 
     def text(s: dict[str, Any], info: dict[str, Any]) -> str:
         lines = [format_summary(f"rig trms over DDS, controller {args.controller!r}, "
+                                f"scenario {scenario.name}, seed {args.seed}, "
+                                f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
+        lines += [f"  controller: {line}" for line in misbehaviour(info)]
+        return "\n".join(lines)
+
+    return graph, summary, text
+
+
+def heli_contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...],
+                       reference: ReferenceParams) -> np.ndarray:
+    """The helicopter run's rows (:data:`rotor_compose.any_controller.HELI_COLUMNS`, t
+    from 0) from the contract's topics, with the scenario's reference built from the
+    encoder readings as ``simulate`` builds it; commands as in :func:`contract_rows`."""
+    enc = m.samples[contract.TOPIC_ENCODERS]
+    stamps = sorted(enc)
+    track = TrackingReference(reference)
+    lo, hi = np.array(limits).T
+    held = np.zeros(len(limits))
+    rows = []
+    for ns in stamps:
+        t = stamp_seconds(ns - stamps[0])
+        eps, theta, phi = enc[ns][:3]
+        ref = track.step(t, eps, phi)
+        answer = m.answers.get(ns)
+        beyond = rejected = 0.0
+        if answer is not None:
+            a = np.array(answer, dtype=float)
+            if a.shape != held.shape or not np.all(np.isfinite(a)):
+                rejected = 1.0
+            else:
+                beyond = float(np.any((a < lo) | (a > hi)))
+                held = np.clip(a, lo, hi)
+        rows.append([t, eps, theta, phi, *ref.outputs, *ref.inputs, *held,
+                     float(contract.at_limit(held, limits)), beyond, rejected])
+    return np.array(rows).reshape(-1, len(HELI_COLUMNS))
+
+
+def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
+    """The helicopter graph with ``args.controller`` as its controller, told the
+    scenario's reference (the paper's, ``reference.*`` of config/mfc.yaml) as parameters."""
+    if args.controller_params:
+        raise ConfigError("--controller-params is for our controller (mfc_node); a user's "
+                          "controller takes its parameters in its own command line")
+    if args.adaptation != "none":
+        raise ConfigError("--adaptation is our identifier's, for mfc_node; a user's "
+                          "controller runs without it")
+    cmd = controller_command(args.controller, "heli3dof")
+    scenario = scenario_for("heli3dof", args.scenario, args.duration)
+    plant_file = Path(args.params_file or default_config("heli3dof.yaml"))
+    plant = heli_loop.setup_plant(load_ros_params(plant_file, "heli3dof_node"), scenario,
+                                  args.seed)
+    limits = contract.HELI3DOF.voltage_limits
+    mfc_flat = load_ros_params(default_config("mfc.yaml"), "mfc_node")
+    told: dict[str, Any] = {k: v for k, v in mfc_flat.items() if k.startswith("reference.")}
+    if _LAW.match(args.controller):
+        told["sample_period"] = 1.0 / plant.node.sensor_rate
+        told["motors_held_after"] = plant.node.command_timeout
+    reference = paper_reference()
+    graph = Graph(contract.HELI3DOF.namespace,
+                  NodeProc("rotor_plant.heli3dof.node", plant_file,
+                           {**scenario.plant, "seed": args.seed}),
+                  [NodeProc("", None, told, command=cmd)], {"encoders": "position"},
+                  lambda m: heli_contract_rows(m, limits, reference), scenario.duration,
+                  extra=_judged,
+                  run={"rig": "heli3dof", "scenario": scenario.name, "seed": args.seed,
+                       "event_time": scenario.event_time, "duration": scenario.duration,
+                       "controller": args.controller,
+                       # What bag_review needs to judge any controller's run.
+                       **{k: v for k, v in told.items() if k.startswith("reference.")}})
+
+    def summary(rows: np.ndarray) -> dict[str, Any]:
+        return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,
+                **heli_figures(rows)}
+
+    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
+        lines = [format_summary(f"rig heli3dof over DDS, controller {args.controller!r}, "
                                 f"scenario {scenario.name}, seed {args.seed}, "
                                 f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
         lines += [f"  controller: {line}" for line in misbehaviour(info)]

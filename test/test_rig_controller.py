@@ -14,17 +14,18 @@ import pytest
 from conftest import RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
 
 from rotor_compose import review_fit, rig
-from rotor_compose.any_controller import TRMS_COLUMNS, simulate
+from rotor_compose.any_controller import HELI_COLUMNS, TRMS_COLUMNS, simulate
 from rotor_compose.rig_user import controller_command
 
 TEST = Path(__file__).resolve().parent
 PLAIN = f"{sys.executable} {TEST / 'plain_controller.py'}"
 
 
-def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str) -> tuple[int, dict, str]:
-    """``rig trms ARGS --json --csv`` as a user runs it; exit code, JSON, stderr."""
+def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str, rig: str = "trms"
+         ) -> tuple[int, dict, str]:
+    """``rig RIG ARGS --json --csv`` as a user runs it; exit code, JSON, stderr."""
     env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(TEST), str(ROOT)])}
-    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", *args, "--json",
+    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", rig, *args, "--json",
                           "--csv", str(tmp_path / "rig.csv"), "--log",
                           str(tmp_path / "nodes.log")],
                          env=env, cwd=ROOT, capture_output=True, text=True,
@@ -36,6 +37,30 @@ def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str) -> tuple[int, dict
         # What the nodes said (a node aborted because it did not exit says where it was).
         err += "--- nodes.log, its end ---\n" + log.read_text(errors="replace")[-4000:]
     return out.returncode, json.loads(out.stdout) if out.stdout.strip() else {}, err
+
+
+@pytest.mark.slow
+def test_a_helicopter_law_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
+                                                                         tmp_path) -> None:
+    """heli_law_node, told the scenario's reference by rig, gives simulate()'s rows: the
+    samples, the reference and every command to the bit. The law answers fast, so its
+    answer to sample k+1 can reach rig's monitor before sample k+1 itself: the rows held
+    the next sample's command on 142 of 1000 samples before the monitor knew lock-step."""
+    from test_any_controller_heli import Hover
+
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
+                        "--seed", "1", "--controller", "test_any_controller_heli:Hover",
+                        rig="heli3dof")
+    assert code == 0, err
+    assert s["controller_faults"] == []
+    assert s["lockstep_timeouts"] == 0
+    rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    offline = simulate(Hover, "heli3dof", "nominal", seed=1, duration=2.0)
+    assert rows.shape == offline.rows.shape == (1000, len(HELI_COLUMNS))
+    np.testing.assert_array_equal(rows, offline.rows)
+    for key in ("rms_error", "peak_error", "final_error", "control_effort_rms",
+                "saturation_fraction", "chatter"):
+        assert s[key] == offline.summary[key], key
 
 
 @pytest.mark.slow
@@ -145,12 +170,18 @@ def test_a_law_name_runs_law_node_and_a_command_runs_as_given() -> None:
     assert controller_command(f"{sys.executable} -u x.py")[1:] == ("-u", "x.py")
 
 
-def test_rig_refuses_a_bad_controller_in_one_line_and_heli_for_now() -> None:
+def test_rig_refuses_a_bad_controller_in_one_line_on_either_rig() -> None:
     bad = run_cli(rig.main, "trms", "--controller", "no_such_program")
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1
     heli = run_cli(rig.main, "heli3dof", "--controller", "x:Y")
     assert heli.returncode == 2
+    assert "'x'" in heli.stderr
+    # Our identifier is mfc_node's; a user's helicopter law runs without it.
+    ident = run_cli(rig.main, "heli3dof", "--controller", "test_any_controller_heli:Hover",
+                    "--adaptation", "integral")
+    assert ident.returncode == 2
+    assert "--adaptation is our identifier's" in ident.stderr
 
 
 def test_a_misspelled_law_is_refused_before_any_run_of_rig_or_the_scorecard(tmp_path) -> None:

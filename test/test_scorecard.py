@@ -82,7 +82,7 @@ def test_the_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros_env, tmp_p
     (["trms", "--scorecard", "--seeds", "one"], "--seeds 'one': expected comma-separated"),
     (["trms", "--scorecard", "--scenarios", "no_such"], "no_such"),
     (["trms", "--scorecard", "--mode", "realtime"], "runs in lock-step"),
-    (["heli3dof", "--scorecard"], "run trms so far"),
+    (["heli3dof", "--scorecard"], "runs trms so far"),
     (["trms", "--controller", "a:B", "--controller", "c:D"], "several go with --scorecard"),
 ])
 def test_a_bad_scorecard_is_refused_in_one_line_before_any_run(args, why, tmp_path) -> None:
