@@ -15,7 +15,7 @@ import yaml
 
 from rotor_bag.metadata import METADATA_PARAMETERS, METADATA_PROVENANCE, METADATA_RUN
 from rotor_bag.reader import BagContents, BagError, ContractTypeError, decode
-from rotor_bag.series import named_series, require, trms_closed_loop
+from rotor_bag.series import heli_closed_loop, named_series, require, trms_closed_loop
 from rotor_base import contract
 from rotor_base.bounded import brief, clip, load_yaml
 from rotor_base.errors import ConfigError
@@ -312,7 +312,7 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
     ns = contract.HELI3DOF.namespace
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
     if not len(t_st):
-        return {"error": "no mfc_state samples"}
+        return _heli_any_controller(bag)
     require(st, ("e1", "e2", "voltage_front", "voltage_back", "saturated", "u_m1", "u_m2",
                   "cos_guard", "thrust_guard"), f"{ns}/{contract.TOPIC_MFC_STATE}")
     t = (t_st - t_st[0]) * 1e-9
@@ -340,6 +340,32 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
                                                           "heli3dof_node")),
             "faults": fault_windows(bag, "heli3dof_node"),
             "excitation": excitation_info(bag, "mfc_node"), "plant_counters": diag}
+
+
+def _heli_any_controller(bag: BagContents) -> dict[str, Any]:
+    """:func:`heli_figures` of a run without ``mfc_state`` (``rig heli3dof --controller``):
+    from the encoders, ``motor_voltage`` and the reference the run info stores, as ``rig``
+    computes them (``rotor_compose.any_controller.heli_figures``)."""
+    loop = heli_closed_loop(bag, run_info(bag))
+    if isinstance(loop, str):
+        return {"error": loop}
+    e = loop.reference - loop.angles[:, [0, 2]]
+    steps = []
+    for i, name in enumerate(("elevation", "travel")):
+        times = _steps(loop.t, loop.inputs[:, i])
+        for start, end in zip(times, [*times[1:], float(loop.t[-1]) + 1.0][:len(times)],
+                              strict=True):
+            steps.append({"output": name, "time": start,
+                          "step_settling_time": _settling(loop.t, e[:, i], start, end)})
+    diag = last_diagnostics(bag, contract.HELI3DOF.namespace, ": plant")
+    return {"rig": "heli3dof", "commands_from": "motor_voltage",
+            **tracking_summary(loop.t, e, loop.volts, loop.saturated),
+            "reference_steps": sorted(steps, key=lambda s: s["time"]),
+            "chatter": chatter_summary(loop.t, loop.volts, ("front", "back")),
+            "watchdog_trips": int(diag.get("watchdog_trips", 0) or 0),
+            "disturbances": disturbance_events(_params_of(node_parameters(bag),
+                                                          "heli3dof_node")),
+            "faults": fault_windows(bag, "heli3dof_node"), "plant_counters": diag}
 
 
 def review(bag: BagContents) -> dict[str, Any]:

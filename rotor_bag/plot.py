@@ -23,7 +23,7 @@ import numpy as np
 from rotor_bag.figures import BAND, named_series, node_parameters, run_info
 from rotor_bag.prediction import Prediction
 from rotor_bag.reader import BagContents, BagError
-from rotor_bag.series import trms_closed_loop
+from rotor_bag.series import heli_closed_loop, trms_closed_loop
 from rotor_base import contract
 from rotor_base.excitation import Excitation, ExcitationParams
 
@@ -95,6 +95,17 @@ def run_series(bag: BagContents, rig: str) -> RunSeries:
     ns = contract.HELI3DOF.namespace
     t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
+    if not len(t_st):
+        # Any controller (rig heli3dof --controller): the reference the run info stores.
+        heli = heli_closed_loop(bag, run_info(bag))
+        if isinstance(heli, str):
+            raise BagError(f"nothing to plot of the helicopter: {heli}")
+        out = {"elevation": heli.angles[:, 0], "travel": heli.angles[:, 2]}
+        ref = {"elevation": heli.reference[:, 0], "travel": heli.reference[:, 1]}
+        return RunSeries("heli3dof", heli.t, out, ref,
+                         {k: ref[k] - out[k] for k in out},
+                         {"front": heli.volts[:, 0], "back": heli.volts[:, 1]},
+                         contract.HELI3DOF.voltage_limits[0], {}, np.zeros(0), {}, {})
     t_est, est = named_series(bag, f"{ns}/{contract.TOPIC_RLS_ESTIMATES}")
     mfc, rls = _params(bag, "mfc_node"), _params(bag, "rls_node")
     common, ie, is_ = _common(t_enc, t_st)

@@ -1,8 +1,10 @@
-"""Time series read from a bag: a JointState topic's named values, and the TRMS closed loop
-(angles from hover, the command, saturation) of any controller's run."""
+"""Time series read from a bag: a JointState topic's named values, and the closed loop of
+any controller's run (TRMS: angles from hover, the command, saturation; helicopter: the
+readings, the scenario's reference, the command)."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -10,8 +12,12 @@ import numpy as np
 
 from rotor_bag.reader import BagContents, BagError, decode
 from rotor_base import contract
+from rotor_base.answers import AnswerPairing
 from rotor_base.bounded import brief
-from rotor_base.stamps import msg_ns
+from rotor_base.errors import ConfigError
+from rotor_base.paramspec import build
+from rotor_base.reference_model import ReferenceParams, TrackingReference
+from rotor_base.stamps import msg_ns, stamp_seconds
 
 
 def _stamp(msg: Any) -> int:
@@ -87,10 +93,11 @@ def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
 
     With ``tsmc_state`` in the bag (our controller), the command and the saturation are
     the controller's, the offsets its parameters (``tsmc``). Without it (any controller,
-    ``rig trms --controller``), the command is ``motor_voltage`` paired with the newest
-    encoder sample recorded before it (as ``rig``'s monitor pairs them; the topic has no
-    stamp), held between answers, ``saturated`` a command at a limit of the contract, and
-    the offsets those ``rig`` stored in the run info (``pitch_offset``, ``yaw_offset``).
+    ``rig trms --controller``), the command is ``motor_voltage`` paired with the sample it
+    answered from the recorder's receive times (as ``rig``'s monitor pairs them; the topic
+    has no stamp: :mod:`rotor_base.answers`), held between answers, ``saturated`` a
+    command at a limit of the contract, and the offsets those ``rig`` stored in the run
+    info (``pitch_offset``, ``yaw_offset``).
     """
     ns = contract.TRMS.namespace
     t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
@@ -111,25 +118,124 @@ def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
         return ("no tsmc_state, and no encoder offsets in the run info (a bag of rig trms "
                 "--controller has them)")
     angles = np.column_stack([enc["pitch"], enc["yaw"]])
-    log_enc = np.array([log for log, _ in decode(bag, f"{ns}/{contract.TOPIC_ENCODERS}")],
-                       dtype=np.int64)
-    by_log = np.argsort(log_enc, kind="stable")
-    lo, hi = np.array(contract.TRMS.voltage_limits).T
-    volts = np.full((len(t_enc), 2), np.nan)
     topic = f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
-    for log, msg in decode(bag, topic) if topic in bag.messages else ():
-        data = np.array(msg.data, dtype=float)
-        j = int(np.searchsorted(log_enc[by_log], log, side="right")) - 1
-        if j >= 0 and data.shape == (2,) and np.all(np.isfinite(data)):
-            volts[by_log[j]] = np.clip(data, lo, hi)
-    order = np.argsort(t_enc, kind="stable")
-    t_enc, angles, volts = t_enc[order], angles[order], volts[order]
-    if np.all(np.isnan(volts)):
+    t_enc, angles, held = _held_commands(bag, contract.TRMS, run, t_enc, angles)
+    if held is None:
         return f"no valid command on {topic}"
-    # Held between answers, as the plant holds them (0 V before the first).
-    filled = np.where(np.isnan(volts[:, 0]), -1, np.arange(len(volts)))
-    filled = np.maximum.accumulate(filled)
-    held = np.where(filled[:, None] >= 0, volts[np.maximum(filled, 0)], 0.0)
     offsets = [number(run, f"{n}_offset", "the run info", text=True) for n in ("pitch", "yaw")]
     at_limit = contract.at_limit(held, contract.TRMS.voltage_limits)
     return TrmsLoop(t_enc, angles + offsets, held, at_limit, "motor_voltage")
+
+
+def _held_commands(bag: BagContents, rig: contract.RigContract, run: dict[str, Any],
+                   t_enc: np.ndarray, angles: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The samples in stamp order and the command in force at each [V], shape (n, k):
+    ``motor_voltage`` paired with the samples by the recorder's receive times
+    (:class:`rotor_base.answers.AnswerPairing`, lock-step as the run info says), clipped to
+    the limits, held between answers (0 V before the first), as the plant holds them;
+    ``None`` when no command is valid."""
+    ns = rig.namespace
+    log_enc = [log for log, _ in decode(bag, f"{ns}/{contract.TOPIC_ENCODERS}")]
+    topic = f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
+    commands = decode(bag, topic) if topic in bag.messages else []
+    # Both topics in the order the recorder received them (a sample before a command of
+    # the same receive time).
+    events = sorted([(log, 0, k) for k, log in enumerate(log_enc)]
+                    + [(log, 1, k) for k, (log, _) in enumerate(commands)])
+    pairing = AnswerPairing(lockstep=run.get("mode") == "lockstep")
+    for _, kind, k in events:
+        if kind == 0:
+            pairing.sample(k)
+        else:
+            pairing.answer(k)
+    lo, hi = np.array(rig.voltage_limits).T
+    n_cmd = len(rig.command_names)
+    volts = np.full((len(t_enc), n_cmd), np.nan)
+    for j, k in pairing.answers.items():
+        data = np.array(commands[k][1].data, dtype=float)
+        if data.shape == (n_cmd,) and np.all(np.isfinite(data)):
+            volts[j] = np.clip(data, lo, hi)
+    order = np.argsort(t_enc, kind="stable")
+    t_enc, angles, volts = t_enc[order], angles[order], volts[order]
+    if np.all(np.isnan(volts)):
+        return t_enc, angles, None
+    filled = np.where(np.isnan(volts[:, 0]), -1, np.arange(len(volts)))
+    filled = np.maximum.accumulate(filled)
+    held = np.where(filled[:, None] >= 0, volts[np.maximum(filled, 0)], 0.0)
+    return t_enc, angles, held
+
+
+@dataclass(frozen=True)
+class HeliLoop:
+    """One helicopter run of any controller, from the contract's topics.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times from the first sample [s].
+    angles : ndarray, shape (n, 3)
+        Elevation, pitch, travel as read [rad].
+    reference : ndarray, shape (n, 2)
+        The reference model's elevation and travel [rad]
+        (:class:`rotor_base.reference_model.TrackingReference` of the run info's reference).
+    inputs : ndarray, shape (n, 2)
+        The square waves (23) [rad].
+    volts : ndarray, shape (n, 2)
+        The command in force (front, back) [V].
+    saturated : ndarray of bool, shape (n,)
+    """
+
+    t: np.ndarray
+    angles: np.ndarray
+    reference: np.ndarray
+    inputs: np.ndarray
+    volts: np.ndarray
+    saturated: np.ndarray
+
+
+def stored_reference(run: dict[str, Any]) -> ReferenceParams | None:
+    """The scenario's reference ``rig heli3dof --controller`` stored in the run info
+    (``reference.*``, each value as JSON), or None when there is none.
+
+    Raises
+    ------
+    BagError
+        A stored value that is not JSON, or a reference that does not validate.
+    """
+    flat = {k[len("reference."):]: v for k, v in run.items() if k.startswith("reference.")}
+    if not flat:
+        return None
+    try:
+        return build(ReferenceParams, {k: json.loads(v) for k, v in flat.items()})
+    except (json.JSONDecodeError, TypeError) as err:
+        raise BagError(f"the run info's reference is not JSON: {err}") from err
+    except ConfigError as err:
+        raise BagError(f"the run info's reference: {err}") from err
+
+
+def heli_closed_loop(bag: BagContents, run: dict[str, Any]) -> HeliLoop | str:
+    """The closed loop of a helicopter run without ``mfc_state`` (any controller), or why
+    there is none: the encoders, the reference the run info stores, rebuilt from the
+    readings as ``rig`` and ``simulate`` build it, and ``motor_voltage`` paired with the
+    samples as for the TRMS (:func:`trms_closed_loop`)."""
+    ns = contract.HELI3DOF.namespace
+    t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
+    if not len(t_enc):
+        return "no encoder samples"
+    require(enc, contract.HELI3DOF.encoder_joints, f"{ns}/encoders")
+    reference = stored_reference(run)
+    if reference is None:
+        return ("no mfc_state, and no reference in the run info (a bag of rig heli3dof "
+                "--controller has it)")
+    angles = np.column_stack([enc[n] for n in contract.HELI3DOF.encoder_joints])
+    t_enc, angles, held = _held_commands(bag, contract.HELI3DOF, run, t_enc, angles)
+    if held is None:
+        return f"no valid command on {ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
+    track = TrackingReference(reference)
+    t = np.array([stamp_seconds(int(ns_) - int(t_enc[0])) for ns_ in t_enc])
+    ref = [track.step(float(tk), float(a[0]), float(a[2])) for tk, a in zip(t, angles,
+                                                                           strict=True)]
+    return HeliLoop(t, angles, np.array([r.outputs for r in ref]),
+                    np.array([r.inputs for r in ref]), held,
+                    contract.at_limit(held, contract.HELI3DOF.voltage_limits))

@@ -48,8 +48,11 @@ def regulation_summary(t: ArrayLike, errors: ArrayLike, voltages: ArrayLike,
         ``event_in_run`` (whether any sample lies at or after ``event_time``).
     """
     t = np.asarray(t, dtype=float)
-    e = np.asarray(errors, dtype=float).reshape(len(t), -1)
-    v = np.asarray(voltages, dtype=float).reshape(len(t), -1)
+    # Row-major whatever the caller's layout: numpy sums a column of a column-major array
+    # pairwise and one of a row-major array in order, so the same run's figures differed
+    # in the last bit between rig's rows (columns picked from a table) and a bag's.
+    e = np.ascontiguousarray(np.asarray(errors, dtype=float).reshape(len(t), -1))
+    v = np.ascontiguousarray(np.asarray(voltages, dtype=float).reshape(len(t), -1))
     sat = np.asarray(saturated, dtype=bool)
     after = t >= event_time
     outside = np.flatnonzero(after & (np.max(np.abs(e), axis=1) > band))

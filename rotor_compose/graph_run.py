@@ -229,7 +229,7 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
          procs: dict[str, subprocess.Popen[bytes]], guard: HangGuard
          ) -> tuple[np.ndarray, dict[str, Any]]:
     monitor = session.monitor
-    monitor.lockstep = mode == "lockstep"
+    monitor.pairing.lockstep = mode == "lockstep"
     # The plant starts only once the monitor (and any identifier) is matched too:
     # they must see sample 0.
     waiters = [monitor.get_fully_qualified_name(), *(n.fqn for n in graph.others if n.fqn)]

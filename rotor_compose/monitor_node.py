@@ -12,6 +12,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_base import contract
+from rotor_base.answers import AnswerPairing
 from rotor_base.stamps import msg_ns
 from rotor_ros.qos import contract_qos
 
@@ -34,23 +35,14 @@ class Monitor(Node):
         self.samples: dict[str, dict[int, list[float]]] = {t: {} for t in topics}
         self.commands = 0
         # Each command by the stamp of the sample it answers (motor_voltage carries no
-        # stamp): the newest encoder sample seen when it came. For a controller that has
-        # no state topic of its own, the rows' voltages (rig --controller).
-        self.answers: dict[int, list[float]] = {}
-        # In lock-step one answer per sample, and sample k+1 is sent only once k's answer
-        # reached the plant; but the answer to k+1 can reach this node before k+1 itself
-        # (two topics, two paths). An answer that comes while the newest sample here has
-        # its answer already is held for the next sample (a fast law over DDS: 142 of
-        # 1000 helicopter rows held the next sample's command before). A controller that
-        # answers a sample twice (a fault the plant counts, extra_answers, and rig names)
-        # shifts the rows after it by one sample.
-        self.lockstep = False
-        self._early: list[list[float]] = []
+        # stamp; rotor_base.answers): for a controller that has no state topic of its
+        # own, the rows' voltages (rig --controller). Set to lock-step by the run.
+        self.pairing = AnswerPairing(lockstep=False)
         for topic, field in topics.items():
             self.create_subscription(
                 JointState, topic,
                 lambda m, store=self.samples[topic], f=field, t=topic: self._store(
-                    store, m, f, self._on_encoders if t == contract.TOPIC_ENCODERS
+                    store, m, f, self.pairing.sample if t == contract.TOPIC_ENCODERS
                     else None), qos)
         self.create_subscription(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
                                  self._on_cmd, qos)
@@ -83,21 +75,14 @@ class Monitor(Node):
                     return False
         return True
 
+    @property
+    def answers(self) -> dict[int, list[float]]:
+        """Each command by the stamp [ns] of the sample it answered."""
+        return self.pairing.answers
+
     def _on_cmd(self, msg: Float64MultiArray) -> None:
         self.commands += 1
-        encoders = self.samples.get(contract.TOPIC_ENCODERS)
-        data = [float(v) for v in msg.data]
-        if not encoders:
-            return
-        newest = next(reversed(encoders))
-        if self.lockstep and newest in self.answers:
-            self._early.append(data)
-        else:
-            self.answers[newest] = data
-
-    def _on_encoders(self, ns: int) -> None:
-        if self._early and ns not in self.answers:
-            self.answers[ns] = self._early.pop(0)
+        self.pairing.answer([float(v) for v in msg.data])
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

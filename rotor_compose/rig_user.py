@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import re
 import shlex
@@ -235,8 +236,10 @@ def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                   run={"rig": "heli3dof", "scenario": scenario.name, "seed": args.seed,
                        "event_time": scenario.event_time, "duration": scenario.duration,
                        "controller": args.controller,
-                       # What bag_review needs to judge any controller's run.
-                       **{k: v for k, v in told.items() if k.startswith("reference.")}})
+                       # What bag_review needs to judge any controller's run: the
+                       # reference, each value as JSON (the run info holds scalars).
+                       **{k: json.dumps(v) for k, v in told.items()
+                          if k.startswith("reference.")}})
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,

@@ -48,9 +48,10 @@ def test_a_helicopter_law_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     the next sample's command on 142 of 1000 samples before the monitor knew lock-step."""
     from test_any_controller_heli import Hover
 
+    bag = tmp_path / "run.mcap"
     code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
                         "--seed", "1", "--controller", "test_any_controller_heli:Hover",
-                        rig="heli3dof")
+                        "--bag", str(bag), rig="heli3dof")
     assert code == 0, err
     assert s["controller_faults"] == []
     assert s["lockstep_timeouts"] == 0
@@ -58,9 +59,19 @@ def test_a_helicopter_law_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     offline = simulate(Hover, "heli3dof", "nominal", seed=1, duration=2.0)
     assert rows.shape == offline.rows.shape == (1000, len(HELI_COLUMNS))
     np.testing.assert_array_equal(rows, offline.rows)
-    for key in ("rms_error", "peak_error", "final_error", "control_effort_rms",
-                "saturation_fraction", "chatter"):
+    figures = ("rms_error", "peak_error", "final_error", "control_effort_rms",
+               "saturation_fraction", "chatter")
+    for key in figures:
         assert s[key] == offline.summary[key], key
+    # The bag has no mfc_state: review rebuilds the reference rig stored in the run info
+    # and pairs the commands as rig's monitor does, and gives the same figures and a plot.
+    review = run_cli(review_fit.main, str(bag), "--json", "--plot", str(tmp_path / "r.png"))
+    assert review.returncode == 0, review.stderr
+    fig = json.loads(review.stdout)["rigs"]["heli3dof"]
+    assert fig["commands_from"] == "motor_voltage"
+    for key in figures:
+        assert fig[key] == s[key], key
+    assert (tmp_path / "r.png").stat().st_size > 0
 
 
 @pytest.mark.slow
