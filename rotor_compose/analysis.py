@@ -215,15 +215,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--paper", action="store_true", help="with --tsmc-config / --mfc-config: "
                     "the paper's law and rate filter exactly (config/*_paper.yaml)")
     out.add_argument("--lqr-config", action="store_true",
-                     help="trms: print the example LQR's parameter file, designed in volts "
-                     "(examples/trms_lqr.yaml; rotor_compose.lqr_design)")
+                     help="print the example LQR's parameter file, designed in volts "
+                     "(examples/trms_lqr.yaml, examples/heli_lqr.yaml; "
+                     "rotor_compose.lqr_design)")
     out.add_argument("--mfc-config", action="store_true",
                      help="heli3dof: print the mfc_node parameter file (config/mfc.yaml)")
     out.add_argument("--rls-config", action="store_true",
                      help="heli3dof: print the rls_node parameter file (config/rls.yaml)")
     args = ap.parse_args(argv)
     wrong = ((args.mfc_config or args.rls_config) if args.rig == "trms"
-             else args.tsmc_config or args.lqr_config)
+             else args.tsmc_config)
     if wrong:
         ap.error(f"that config option does not apply to {args.rig}")
     if args.paper and not (args.tsmc_config or args.mfc_config):
@@ -240,6 +241,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.tsmc_config:
         sys.stdout.write(tsmc_config(params, result, args.paper, args.params_file))
+    elif args.lqr_config and args.rig == "heli3dof":
+        from rotor_compose.lqr_design import heli_lqr_config
+        sys.stdout.write(heli_lqr_config(np.array(result["A"]), np.array(result["B"]),
+                                         result["hover_voltage_each"], args.params_file))
     elif args.lqr_config:
         from rotor_compose.lqr_design import lqr_config
         sys.stdout.write(lqr_config(params, args.params_file))

@@ -71,3 +71,47 @@ def test_the_example_lqr_regulates_every_standard_scenario(scenario) -> None:
     assert s["settling_time"] < 8.0
     assert max(s["final_error"].values()) < 0.02
     assert (s["clamped_commands"], s["rejected_length"], s["watchdog_trips"]) == (0, 0, 0)
+
+
+def _heli_fresh() -> str:
+    from rotor_compose.heli_analysis import heli_analysis, load_heli_params
+    from rotor_compose.lqr_design import heli_lqr_config
+
+    heli, rate = load_heli_params(ROOT / "config" / "heli3dof.yaml")
+    r = heli_analysis(heli, rate)
+    return heli_lqr_config(np.array(r["A"]), np.array(r["B"]), r["hover_voltage_each"])
+
+
+def test_the_helicopter_lqr_design_is_stable_and_its_file_has_not_drifted() -> None:
+    from rotor_compose.heli_analysis import heli_analysis, load_heli_params
+    from rotor_compose.lqr_design import design_heli_lqr
+
+    heli, rate = load_heli_params(ROOT / "config" / "heli3dof.yaml")
+    r = heli_analysis(heli, rate)
+    d = design_heli_lqr(np.array(r["A"]), np.array(r["B"]), r["hover_voltage_each"])
+    assert d.K.shape == (2, 8)
+    assert np.all(d.closed_loop.real < 0)
+    text = (ROOT / "examples" / "heli_lqr.yaml").read_text(encoding="utf-8")
+    fresh = _heli_fresh()
+    why = "regenerate: rotor_analysis heli3dof --lqr-config > examples/heli_lqr.yaml"
+    assert [ln for ln in text.splitlines() if ln.startswith("#")] == \
+        [ln for ln in fresh.splitlines() if ln.startswith("#")], why
+    stored, now = yaml.safe_load(text), yaml.safe_load(fresh)
+    assert stored.keys() == now.keys(), why
+    for key in stored:
+        np.testing.assert_allclose(stored[key], now[key], rtol=1e-9, atol=1e-12,
+                                   err_msg=f"{key}: {why}")
+
+
+@pytest.mark.parametrize("scenario", ["nominal", "paper_comparison"])
+def test_the_helicopter_example_lqr_tracks_the_reference(scenario) -> None:
+    from examples.heli_lqr import HeliLqr
+
+    s = simulate(HeliLqr, "heli3dof", scenario, seed=0, duration=40.0).summary
+    # Measured over the full 90 s (seed 0): RMS elevation 0.018 rad, travel 0.019-0.031
+    # rad, no command at a limit (our MFC: 0.0025/0.0042 nominal, 0.101/0.033 off the
+    # model without adaptation). The bounds leave room for a retuned design.
+    assert s["rms_error"]["elevation"] < 0.04
+    assert s["rms_error"]["travel"] < 0.06
+    assert s["saturation_fraction"] < 0.01
+    assert (s["clamped_commands"], s["rejected_length"], s["watchdog_trips"]) == (0, 0, 0)

@@ -1,0 +1,84 @@
+"""An LQR with integral action for the 3-DOF helicopter, in volts: the helicopter's
+example of docs/controllers.md.
+
+    PYTHONPATH=. rotor_sim heli3dof --controller examples.heli_lqr:HeliLqr
+    PYTHONPATH=. rig heli3dof --controller examples.heli_lqr:HeliLqr --mode lockstep
+
+Written as a student would write one: it imports no plant model. Its gains come from
+``examples/heli_lqr.yaml``, designed by ``rotor_analysis heli3dof --lqr-config`` from the
+rig's linearisation about hover in volts (rotor_compose.lqr_design); it knows the rig
+only through the :class:`~rotor_base.protocols.ControllerContext`: the sample period, the
+limits and the scenario's reference, which it follows through
+:class:`~rotor_base.reference_model.TrackingReference` (the reference model's outputs and
+their rates are its set-points; pitch is steered to 0 about them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rotor_base.protocols import ControllerContext, Sample
+from rotor_base.reference_model import TrackingReference
+
+GAINS = Path(__file__).with_name("heli_lqr.yaml")
+
+
+@dataclass(frozen=True)
+class LqrOutput:
+    """The command and whether the law asked for more than the limits."""
+
+    voltage: tuple[float, ...]
+    saturated: bool
+    status: str = "ok"
+
+
+class HeliLqr:
+    """``u = u0 - K [x - x_ref; integrals of the elevation and travel errors]``, clipped.
+
+    The state is (elevation, its rate, pitch, its rate, travel, its rate): the angles from
+    the encoders, the rates from their differences through a first-order low-pass. The
+    reference ``x_ref`` is the reference model's elevation and travel with their rates,
+    pitch and its rate 0. The integrals stop while the command is clipped (anti-windup).
+
+    Parameters
+    ----------
+    ctx : ControllerContext
+        What the rig says of itself before the run (``ctx.reference``: the scenario's).
+    gains : path, optional
+        The design (default ``examples/heli_lqr.yaml``).
+    """
+
+    def __init__(self, ctx: ControllerContext, gains: str | Path = GAINS) -> None:
+        with open(gains, encoding="utf-8") as f:
+            g = yaml.safe_load(f)
+        self.K = np.array([g["K_front"], g["K_back"]], dtype=float)      # (2, 8)
+        self.u0 = np.array(g["u0"], dtype=float)                         # (2,) [V]
+        self.ts = ctx.sample_period
+        self.low, self.high = np.array(ctx.voltage_limits, dtype=float).T
+        self.smooth = math.exp(-float(g["rate_cutoff"]) * self.ts)
+        self.ref = TrackingReference(ctx.reference)
+        self.previous: np.ndarray | None = None
+        self.rates = np.zeros(3)
+        self.integral = np.zeros(2)
+
+    def command_for(self, sample: Sample) -> LqrOutput:
+        """The command answering ``sample`` (elevation, pitch, travel [rad])."""
+        angles = np.array(sample.angles, dtype=float)
+        r = self.ref.step(sample.t, float(angles[0]), float(angles[2]))
+        if self.previous is not None:
+            raw = (angles - self.previous) / self.ts
+            self.rates = self.smooth * self.rates + (1.0 - self.smooth) * raw
+        self.previous = angles
+        e = np.array([angles[0] - r.outputs[0], self.rates[0] - r.rates[0], angles[1],
+                      self.rates[1], angles[2] - r.outputs[1], self.rates[2] - r.rates[1]])
+        u = self.u0 - self.K @ np.concatenate([e, self.integral])
+        v = np.clip(u, self.low, self.high)
+        saturated = bool(np.any(v != u))
+        if not saturated:
+            self.integral += e[[0, 4]] * self.ts
+        return LqrOutput(tuple(float(a) for a in v), saturated)
