@@ -37,6 +37,7 @@ from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
 from rotor_compose import heli_loop, trms_loop
+from rotor_compose.any_controller import HELI_COLUMNS, TRMS_COLUMNS
 from rotor_compose.graph_run import (
     Graph,
     NodeProc,
@@ -299,7 +300,10 @@ def main(argv: Sequence[str] | None = None) -> None:
                                         {"port": args.foxglove}))
         sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
                          "layout config/foxglove_layout.json)\n")
-    columns = heli_loop.COLUMNS if args.rig == "heli3dof" else trms_loop.COLUMNS
+    if args.controller:     # the rows of any controller: the contract's signals
+        columns = HELI_COLUMNS if args.rig == "heli3dof" else TRMS_COLUMNS
+    else:
+        columns = heli_loop.COLUMNS if args.rig == "heli3dof" else trms_loop.COLUMNS
     # The nodes' output goes to --log, or else to a file of rig's own, whose end rig shows
     # when the run fails (a law's traceback, a node refusing to start) and which it
     # removes at exit: a node's last words are never lost to /dev/null.

@@ -56,6 +56,8 @@ def test_a_helicopter_law_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     assert s["controller_faults"] == []
     assert s["lockstep_timeouts"] == 0
     rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "rig.csv").read_text().splitlines()[0].split(",")
+    assert header == list(HELI_COLUMNS)       # (it said mfc_node's 27 columns)
     offline = simulate(Hover, "heli3dof", "nominal", seed=1, duration=2.0)
     assert rows.shape == offline.rows.shape == (1000, len(HELI_COLUMNS))
     np.testing.assert_array_equal(rows, offline.rows)
@@ -89,6 +91,8 @@ def test_a_law_on_the_kit_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
     assert s["controller_faults"] == []
     assert s["lockstep_timeouts"] == 0
     rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "rig.csv").read_text().splitlines()[0].split(",")
+    assert header == list(TRMS_COLUMNS)       # (it said tsmc_node's columns)
     offline = simulate(Tsmc, "trms", "pitch_disturbance", seed=4, duration=2.0)
     assert rows.shape == offline.rows.shape == (1000, len(TRMS_COLUMNS))
     # Every column, "saturated" too: offline as over DDS a command at a limit, whoever
