@@ -238,16 +238,17 @@ def main(argv: Sequence[str] | None = None) -> None:
                     "yaw_offset:=..., heli3dof, -p reference.*:=... (the scenario's "
                     "reference) appended), or module:Class, a law run by law_node "
                     "(heli_law_node); the figures come from the contract's topics "
-                    "(docs/controllers.md); with --scorecard (trms), once per controller")
-    card = ap.add_argument_group("scorecard (trms)")
-    card.add_argument("--scorecard", action="store_true", help="run our TSMC, the paper's "
-                      "TSMC and each --controller through the standard scenarios over "
-                      "--seeds in lock-step; print one table; write it (txt, json, csv), "
-                      "the bags and an overlay plot to --out")
+                    "(docs/controllers.md); with --scorecard, once per controller")
+    card = ap.add_argument_group("scorecard")
+    card.add_argument("--scorecard", action="store_true", help="run our controller (TSMC, "
+                      "MFC), the paper's and each --controller through the standard "
+                      "scenarios over --seeds in lock-step; print one table; write it (txt, "
+                      "json, csv), the bags and an overlay plot to --out")
     card.add_argument("--seeds", default="0", help="with --scorecard: comma-separated seeds "
                       "(default 0)")
     card.add_argument("--scenarios", help="with --scorecard: comma-separated scenarios "
-                      "(default pitch_disturbance,yaw_disturbance,start_offset,from_rest)")
+                      "(default trms pitch_disturbance,yaw_disturbance,start_offset,"
+                      "from_rest; heli3dof nominal,paper_comparison)")
     card.add_argument("--out", default="scorecard", help="with --scorecard: the folder for "
                       "the table, bags and plot (default ./scorecard)")
     ap.add_argument("--csv", help="write the per-sample trajectory seen over DDS to this file")
@@ -270,9 +271,6 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.exit(2)
     if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
-    if args.rig == "heli3dof" and args.scorecard:
-        ap.error("--scorecard runs trms so far (the helicopter's rows need bag_review of "
-                 "its reference: issue 22)")
     controllers = args.controller or []
     if args.scorecard:
         _scorecard(ap, args, controllers)
@@ -300,6 +298,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                                         {"port": args.foxglove}))
         sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
                          "layout config/foxglove_layout.json)\n")
+    columns: tuple[str, ...]
     if args.controller:     # the rows of any controller: the contract's signals
         columns = HELI_COLUMNS if args.rig == "heli3dof" else TRMS_COLUMNS
     else:
@@ -380,15 +379,15 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 def _scorecard(ap: argparse.ArgumentParser, args: argparse.Namespace,
                controllers: list[str]) -> None:
-    """``rig trms --scorecard``: the table on stdout (JSON with --json)."""
+    """``rig RIG --scorecard``: the table on stdout (JSON with --json)."""
     from rotor_compose.scorecard import format_table, run_scorecard
 
     if args.mode == "realtime" or args.bag or args.csv or args.foxglove is not None:
         ap.error("--scorecard runs in lock-step and writes its own bags and tables to --out "
                  "(no --mode, --bag, --csv or --foxglove)")
     if args.controller_params:
-        ap.error("--controller-params does not go with --scorecard (its TSMC rows are "
-                 "config/tsmc.yaml and config/tsmc_paper.yaml)")
+        ap.error("--controller-params does not go with --scorecard (its reference rows are "
+                 "our controller's config/<law>.yaml and config/<law>_paper.yaml)")
     try:
         card = run_scorecard(args, controllers)
     except ConfigError as err:

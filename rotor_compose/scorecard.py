@@ -1,11 +1,12 @@
-"""``rig trms --scorecard``: every controller through the rig's standard scenarios over
+"""``rig RIG --scorecard``: every controller through the rig's standard scenarios over
 stated seeds, in lock-step over DDS, in one table an instructor can grade with.
 
     rig trms --scorecard --controller examples.trms_lqr:TrmsLqr --seeds 0,1 --out grades/
+    rig heli3dof --scorecard --controller examples.heli_lqr:HeliLqr --out grades/
 
-Each row is one controller on one scenario and seed. Our TSMC (``config/tsmc.yaml``, the
-engineered estimation) and the paper's TSMC (``config/tsmc_paper.yaml``) come first, as
-references. Every run goes through the same door, ``rig trms --controller``
+Each row is one controller on one scenario and seed. Our controller (``config/tsmc.yaml``,
+``config/mfc.yaml``: the engineered estimation) and the paper's (``*_paper.yaml``) come
+first, as references. Every run goes through the same door, ``rig RIG --controller``
 (:mod:`rotor_compose.rig_user`): the same plant file, seed, scenario (start, disturbance
 and duration), and figures computed from the contract's topics alone. Lock-step makes it
 deterministic: the same command prints the same table to the digit. ``--out`` holds the
@@ -28,31 +29,66 @@ import numpy as np
 from rotor_base.errors import ConfigError
 from rotor_base.resources import default_config
 from rotor_compose.graph_run import graph_env, recorder_proc, run_graph
-from rotor_compose.rig_user import commands_taken, misbehaviour, user_trms_graph
+from rotor_compose.rig_user import (
+    commands_taken,
+    misbehaviour,
+    user_heli_graph,
+    user_trms_graph,
+)
 from rotor_compose.sim import scenario_for
 
-#: The rig's standard scenarios (config/trms_scenarios.yaml), in the table's order.
-SCENARIOS = ("pitch_disturbance", "yaw_disturbance", "start_offset", "from_rest")
-#: The reference rows: our controllers, as command lines through the same door.
-REFERENCES = (
-    ("tsmc", f"{sys.executable} -m rotor_control.tsmc.node --ros-args --params-file "
-             f"{default_config('tsmc.yaml')}"),
-    ("tsmc_paper", f"{sys.executable} -m rotor_control.tsmc.node --ros-args --params-file "
-                   f"{default_config('tsmc_paper.yaml')}"),
-)
-#: The table's columns: (key, heading, format).
-COLUMNS = (("settling_time", "settle[s]", "{:.3f}"), ("rms_pitch", "rms_p", "{:.4f}"),
-           ("rms_yaw", "rms_y", "{:.4f}"), ("peak_pitch", "peak_p", "{:.4f}"),
-           ("peak_yaw", "peak_y", "{:.4f}"), ("effort_main", "eff_m[V]", "{:.3f}"),
-           ("effort_tail", "eff_t[V]", "{:.3f}"), ("chatter_main", "hf_m[V]", "{:.4f}"),
-           ("chatter_tail", "hf_t[V]", "{:.4f}"),
-           ("dv_mean_main", "dV_m[V]", "{:.4f}"), ("dv_mean_tail", "dV_t[V]", "{:.4f}"),
-           ("dv_p99_main", "p99_m[V]", "{:.3f}"), ("dv_p99_tail", "p99_t[V]", "{:.3f}"),
-           ("dv_max_main", "max_m[V]", "{:.3f}"), ("dv_max_tail", "max_t[V]", "{:.3f}"),
-           ("big_steps_main", "big_m[%]", "{:.2f}"), ("big_steps_tail", "big_t[%]", "{:.2f}"),
-           ("saturated", "sat[%]", "{:.1f}"),
-           ("clamped", "clamped", "{:d}"), ("rejected", "rejected", "{:d}"),
-           ("watchdog_trips", "watchdog", "{:d}"), ("unanswered", "unanswered", "{:d}"))
+
+def _ours(module: str, config: str) -> str:
+    return (f"{sys.executable} -m {module} --ros-args --params-file "
+            f"{default_config(config)}")
+
+
+#: Per rig: its standard scenarios (config/<rig>_scenarios.yaml), in the table's order;
+#: the reference rows, our controllers as command lines through the same door; the
+#: outputs (the figures' names) and motors.
+RIGS: dict[str, dict[str, Any]] = {
+    "trms": {"scenarios": ("pitch_disturbance", "yaw_disturbance", "start_offset",
+                           "from_rest"),
+             "references": (("tsmc", _ours("rotor_control.tsmc.node", "tsmc.yaml")),
+                            ("tsmc_paper", _ours("rotor_control.tsmc.node",
+                                                 "tsmc_paper.yaml"))),
+             "outputs": ("pitch", "yaw"), "motors": ("main", "tail")},
+    "heli3dof": {"scenarios": ("nominal", "paper_comparison"),
+                 "references": (("mfc", _ours("rotor_control.mfc.node", "mfc.yaml")),
+                                ("mfc_paper", _ours("rotor_control.mfc.node",
+                                                    "mfc_paper.yaml"))),
+                 "outputs": ("elevation", "travel"), "motors": ("front", "back")},
+}
+#: The TRMS's (kept by name: the tests and docs speak of them).
+SCENARIOS = RIGS["trms"]["scenarios"]
+REFERENCES = RIGS["trms"]["references"]
+
+
+def columns(rig: str) -> tuple[tuple[str, str, str], ...]:
+    """The table's columns of ``rig``: (key, heading, format)."""
+    out_a, out_b = RIGS[rig]["outputs"]
+    m_a, m_b = RIGS[rig]["motors"]
+    a, b, ma, mb = out_a[0], out_b[0], m_a[0], m_b[0]
+    head = (("settling_time", "settle[s]", "{:.3f}"),) if rig == "trms" else ()
+    return (*head, (f"rms_{out_a}", f"rms_{a}", "{:.4f}"), (f"rms_{out_b}", f"rms_{b}", "{:.4f}"),
+            (f"peak_{out_a}", f"peak_{a}", "{:.4f}"), (f"peak_{out_b}", f"peak_{b}", "{:.4f}"),
+            (f"effort_{m_a}", f"eff_{ma}[V]", "{:.3f}"),
+            (f"effort_{m_b}", f"eff_{mb}[V]", "{:.3f}"),
+            (f"chatter_{m_a}", f"hf_{ma}[V]", "{:.4f}"),
+            (f"chatter_{m_b}", f"hf_{mb}[V]", "{:.4f}"),
+            *((f"{prefix}_{m}", f"{head_}_{m[0]}[{unit}]", fmt)
+              for prefix, head_, unit, fmt in (("dv_mean", "dV", "V", "{:.4f}"),
+                                               ("dv_p99", "p99", "V", "{:.3f}"),
+                                               ("dv_max", "max", "V", "{:.3f}"),
+                                               ("big_steps", "big", "%", "{:.2f}"))
+              for m in (m_a, m_b)),
+            ("saturated", "sat[%]", "{:.1f}"),
+            ("clamped", "clamped", "{:d}"), ("rejected", "rejected", "{:d}"),
+            ("watchdog_trips", "watchdog", "{:d}"), ("unanswered", "unanswered", "{:d}"))
+
+
+#: The TRMS table's columns.
+COLUMNS = columns("trms")
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -73,19 +109,20 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return seeds
 
 
-def figures(s: dict[str, Any], info: dict[str, Any]) -> dict[str, Any]:
+def figures(s: dict[str, Any], info: dict[str, Any], rig: str = "trms") -> dict[str, Any]:
     """One table row's figures from a run's summary and run info."""
     c = info.get("plant_counters", {})
     answered = commands_taken(c)
-    chatter = (s.get("chatter") or {}).get("hf_rms") or {"main": None, "tail": None}
+    motors = RIGS[rig]["motors"]
+    chatter = (s.get("chatter") or {}).get("hf_rms") or dict.fromkeys(motors)
     run = (s.get("chatter") or {}).get("whole_run") or {}
-    return {"settling_time": s["settling_time"],
-            "rms_pitch": s["rms_error"]["pitch"], "rms_yaw": s["rms_error"]["yaw"],
-            "peak_pitch": s["peak_error"]["pitch"], "peak_yaw": s["peak_error"]["yaw"],
-            "effort_main": s["control_effort_rms"][0],
-            "effort_tail": s["control_effort_rms"][1],
-            "chatter_main": chatter["main"], "chatter_tail": chatter["tail"],
-            **_whole_run_chatter(run),
+    head = {"settling_time": s["settling_time"]} if rig == "trms" else {}
+    return {**head,
+            **{f"{k}_{o}": s[f"{k}_error"][o] for k in ("rms", "peak")
+               for o in RIGS[rig]["outputs"]},
+            **{f"effort_{m}": s["control_effort_rms"][i] for i, m in enumerate(motors)},
+            **{f"chatter_{m}": chatter[m] for m in motors},
+            **_whole_run_chatter(run, motors),
             "saturated": 100.0 * s["saturation_fraction"],
             "clamped": c.get("clamped", 0),
             "rejected": c.get("rejected_length", 0) + c.get("rejected_nonfinite", 0),
@@ -99,11 +136,12 @@ WHOLE_RUN_CHATTER = (("dv_mean", "mean_abs_dv", 1.0), ("dv_p99", "p99_abs_dv", 1
                      ("dv_max", "max_abs_dv", 1.0), ("big_steps", "large_step_fraction", 100.0))
 
 
-def _whole_run_chatter(run: dict[str, Any]) -> dict[str, float | None]:
+def _whole_run_chatter(run: dict[str, Any], motors: tuple[str, ...]
+                       ) -> dict[str, float | None]:
     """The whole run's chatter per motor, transients included, as the table's columns."""
     out: dict[str, float | None] = {}
     for prefix, key, scale in WHOLE_RUN_CHATTER:
-        for motor in ("main", "tail"):
+        for motor in motors:
             value = (run.get(key) or {}).get(motor)
             out[f"{prefix}_{motor}"] = None if value is None else scale * value
     return out
@@ -117,19 +155,24 @@ def _cell(value: Any, fmt: str) -> str:
 def format_table(card: dict[str, Any]) -> str:
     """The scorecard as text: what makes it fair, then one line per run."""
     head = card["fair"]
-    lines = [f"scorecard trms: {len(card['rows'])} runs in lock-step over DDS, every row on "
+    rig = head.get("rig", "trms")
+    lines = [f"scorecard {rig}: {len(card['rows'])} runs in lock-step over DDS, every row on "
              f"plant file {head['plant_file']} (sha256 {head['plant_sha256'][:16]}), seeds "
              f"{head['seeds']}, scenarios {', '.join(head['scenarios'])} (start and "
              "disturbance theirs, "
              + (f"every run {head['duration']:g} s" if head["duration"] else "duration theirs")
              + f"), rotor_rig {head['version']}",
-             "  figures from the contract's topics alone (docs/figures.md); settle: '-' never "
-             "settled within the run; hf: rms above 25 Hz while holding; dV, p99, max: the "
+             "  figures from the contract's topics alone (docs/figures.md); "
+             + ("settle: '-' never settled within the run; hf: rms above 25 Hz while "
+                "holding; " if rig == "trms" else
+                "errors: the scenario's reference minus the readings, the whole run; hf: "
+                "rms above 25 Hz; ")
+             + "dV, p99, max: the "
              "command's steps |V(k) - V(k-1)| over the whole run, mean per sample, 99th "
              "percentile, largest; big: share of steps above 0.5 V"]
     names = [r["controller"] for r in card["rows"]]
     width = max(10, *(len(n) for n in names))
-    cols = [(k, h, f, max(8, len(h))) for k, h, f in COLUMNS]
+    cols = [(k, h, f, max(8, len(h))) for k, h, f in columns(rig)]
     lines.append(f"{'controller':{width}s} {'scenario':17s} seed " +
                  " ".join(f"{h:>{w}s}" for _, h, _, w in cols))
     for r in card["rows"]:
@@ -141,14 +184,16 @@ def format_table(card: dict[str, Any]) -> str:
 
 def _overlay(card: dict[str, Any], runs: dict[tuple[str, str], np.ndarray],
              path: Path) -> None:
-    """Pitch and yaw from hover against time, every controller over each other, first
-    seed, one row of plots per scenario."""
+    """The outputs against time, every controller over each other, first seed, one row
+    of plots per scenario: TRMS pitch and yaw from hover; helicopter elevation and travel
+    with the reference model's outputs (the same for every row, dotted)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     scenarios = card["fair"]["scenarios"]
+    heli = card["fair"].get("rig") == "heli3dof"
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(11, 2.6 * len(scenarios)),
                              squeeze=False, sharex="row")
     for i, sc in enumerate(scenarios):
@@ -156,12 +201,22 @@ def _overlay(card: dict[str, Any], runs: dict[tuple[str, str], np.ndarray],
             rows = runs.get((name, sc))
             if rows is None or not len(rows):
                 continue
+            if heli:        # rows of HELI_COLUMNS: elevation 1, travel 3, references 4, 5
+                for j, col in enumerate((1, 3)):
+                    axes[i, j].plot(rows[:, 0], rows[:, col], lw=0.8, label=name)
+                last = rows
+                continue
             offsets = card["offsets"][sc]
             for j in range(2):
                 axes[i, j].plot(rows[:, 0], rows[:, 1 + j] + offsets[j], lw=0.8, label=name)
-        for j, axis in enumerate(("pitch", "yaw")):
-            axes[i, j].set_title(f"{sc}: {axis} from hover [rad]", fontsize=9)
-            axes[i, j].axhline(0.0, color="k", lw=0.4)
+        names = ("elevation", "travel") if heli else ("pitch", "yaw")
+        for j, axis in enumerate(names):
+            if heli:
+                axes[i, j].plot(last[:, 0], last[:, 4 + j], "k:", lw=0.8, label="reference")
+                axes[i, j].set_title(f"{sc}: {axis} [rad]", fontsize=9)
+            else:
+                axes[i, j].set_title(f"{sc}: {axis} from hover [rad]", fontsize=9)
+                axes[i, j].axhline(0.0, color="k", lw=0.4)
     axes[0, 0].legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
@@ -184,21 +239,25 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
     ConfigError
         A bad seed list, scenario or controller, or an --out that is a file.
     """
+    rig = getattr(args, "rig", "trms")
+    spec_ = RIGS[rig]
     seeds = parse_seeds(args.seeds)
-    scenarios = tuple(v for v in (args.scenarios or ",".join(SCENARIOS)).split(",") if v)
+    scenarios = tuple(v for v in (args.scenarios or ",".join(spec_["scenarios"])).split(",")
+                      if v)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out '{out}' is a file; expected a folder")
-    plant_file = Path(args.params_file or default_config("trms.yaml"))
+    plant_file = Path(args.params_file or default_config(f"{rig}.yaml"))
     for sc in scenarios:
-        scenario = scenario_for("trms", sc, args.duration)
-        if scenario.duration < scenario.event_time + SETTLE_ROOM_S:
+        scenario = scenario_for(rig, sc, args.duration)
+        if rig == "trms" and scenario.duration < scenario.event_time + SETTLE_ROOM_S:
             sys.stderr.write(f"scorecard: {sc} ends {scenario.duration:g} s in, "
                              f"{scenario.duration - scenario.event_time:g} s after its "
                              f"event: likely too short to settle (settling: '-'); give "
                              f"--duration {scenario.event_time + SETTLE_ROOM_S + 3:g} or "
                              "more\n")
-    entries = [*REFERENCES, *((spec, spec) for spec in controllers)]
+    entries = [*spec_["references"], *((spec, spec) for spec in controllers)]
+    graph_of = user_heli_graph if rig == "heli3dof" else user_trms_graph
     # Every graph first, so that a bad scenario or controller stops before any run.
     plans = []
     for label, spec in entries:
@@ -206,11 +265,11 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
             for seed in seeds:
                 ns = argparse.Namespace(scenario=sc, seed=seed, duration=args.duration,
                                         params_file=str(plant_file), controller=spec,
-                                        controller_params=None)
-                plans.append((label, sc, seed, user_trms_graph(ns)))
+                                        controller_params=None, adaptation="none")
+                plans.append((label, sc, seed, graph_of(ns)))
     (out / "bags").mkdir(parents=True, exist_ok=True)
     card: dict[str, Any] = {
-        "fair": {"plant_file": str(plant_file),
+        "fair": {"rig": rig, "plant_file": str(plant_file),
                  "plant_sha256": hashlib.sha256(plant_file.read_bytes()).hexdigest(),
                  "seeds": list(seeds), "scenarios": list(scenarios),
                  "duration": args.duration, "version": _version(),
@@ -223,7 +282,8 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
         graph.recorder = recorder_proc(str(bag), True, {**graph.run, "mode": "lockstep"})
         rows, info = run_graph(graph, "lockstep", graph_env())
         told = graph.others[0].overrides
-        card["offsets"][sc] = [float(told["pitch_offset"]), float(told["yaw_offset"])]
+        if rig == "trms":
+            card["offsets"][sc] = [float(told["pitch_offset"]), float(told["yaw_offset"])]
         if len(rows) < 2:
             raise ConfigError(f"{label} on {sc}, seed {seed}: no closed-loop samples "
                               f"(the plant waited for {info['plant_waiting_for'] or '?'})")
@@ -231,16 +291,17 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
         if seed == seeds[0]:
             runs[(label, sc)] = rows
         card["rows"].append({"controller": label, "scenario": sc, "seed": seed,
-                             **figures(s, info), "faults": misbehaviour(info),
+                             **figures(s, info, rig), "faults": misbehaviour(info),
                              "bag": str(bag)})
     (out / "scorecard.txt").write_text(format_table(card) + "\n", encoding="utf-8")
     (out / "scorecard.json").write_text(json.dumps(card, indent=2) + "\n", encoding="utf-8")
     with open(out / "scorecard.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "scenario", "seed", *(k for k, _, _ in COLUMNS)])
+        cols = columns(rig)
+        w.writerow(["controller", "scenario", "seed", *(k for k, _, _ in cols)])
         for r in card["rows"]:
             w.writerow([r["controller"], r["scenario"], r["seed"],
-                        *(r[k] for k, _, _ in COLUMNS)])
+                        *(r[k] for k, _, _ in cols)])
     _overlay(card, runs, out / "overlay.png")
     return card
 

@@ -82,7 +82,7 @@ def test_the_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros_env, tmp_p
     (["trms", "--scorecard", "--seeds", "one"], "--seeds 'one': expected comma-separated"),
     (["trms", "--scorecard", "--scenarios", "no_such"], "no_such"),
     (["trms", "--scorecard", "--mode", "realtime"], "runs in lock-step"),
-    (["heli3dof", "--scorecard"], "runs trms so far"),
+    (["heli3dof", "--scorecard", "--scenarios", "pitch_disturbance"], "pitch_disturbance"),
     (["trms", "--controller", "a:B", "--controller", "c:D"], "several go with --scorecard"),
 ])
 def test_a_bad_scorecard_is_refused_in_one_line_before_any_run(args, why, tmp_path) -> None:
@@ -90,3 +90,42 @@ def test_a_bad_scorecard_is_refused_in_one_line_before_any_run(args, why, tmp_pa
     assert r.returncode == 2
     assert why in r.stderr
     assert not (tmp_path / "card").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.process
+def test_the_helicopter_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros_env,
+                                                                           tmp_path) -> None:
+    """The helicopter's card: our model-following law (mfc_node through the user's door,
+    told the reference as any controller is), the paper's, and the example LQR; each row
+    is what the same law gives offline against the same reference."""
+    from test_any_controller_heli import Mfc
+
+    from examples.heli_lqr import HeliLqr
+
+    out = tmp_path / "card"
+    env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(ROOT / "test"), str(ROOT)])}
+    run = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "heli3dof",
+                          "--scorecard", "--controller", "examples.heli_lqr:HeliLqr",
+                          "--scenarios", "nominal", "--duration", "1", "--out", str(out),
+                          "--json"], env=env, cwd=ROOT, capture_output=True, text=True,
+                         timeout=RIG_RUN_GUARD, check=False)
+    assert run.returncode == 0, run.stderr
+    assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []
+    card = json.loads(run.stdout)
+    assert [r["controller"] for r in card["rows"]] == ["mfc", "mfc_paper",
+                                                       "examples.heli_lqr:HeliLqr"]
+    assert card["fair"]["rig"] == "heli3dof"
+    assert card["fair"]["plant_sha256"] == hashlib.sha256(
+        (CONFIG / "heli3dof.yaml").read_bytes()).hexdigest()
+    for row, law in ((card["rows"][0], Mfc), (card["rows"][2], HeliLqr)):
+        want = simulate(law, "heli3dof", "nominal", seed=0, duration=1.0).summary
+        for k in ("elevation", "travel"):
+            assert row[f"rms_{k}"] == want["rms_error"][k]
+            assert row[f"peak_{k}"] == want["peak_error"][k]
+        assert row["effort_front"] == want["control_effort_rms"][0]
+        assert row["dv_p99_back"] == want["chatter"]["whole_run"]["p99_abs_dv"]["back"]
+        assert (row["clamped"], row["rejected"], row["watchdog_trips"], row["unanswered"],
+                row["faults"]) == (0, 0, 0, 0, [])
+    for name in ("scorecard.txt", "scorecard.csv", "scorecard.json", "overlay.png"):
+        assert (out / name).stat().st_size > 0, name
