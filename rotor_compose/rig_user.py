@@ -100,6 +100,20 @@ def controller_command(spec: str, rig: str = "trms") -> tuple[str, ...]:
     return cmd
 
 
+def _taken(answer: list[float] | None, held: np.ndarray,
+           limits: tuple[tuple[float, float], ...]) -> tuple[np.ndarray, float, float]:
+    """What the plant holds after ``answer`` (the plant node's rule): a command of the
+    wrong length or not finite is rejected (``held`` stays), one beyond ``limits`` is
+    clamped; returns (held, beyond the limits, rejected) as the rows carry them."""
+    if answer is None:
+        return held, 0.0, 0.0
+    a = np.array(answer, dtype=float)
+    if a.shape != held.shape or not np.all(np.isfinite(a)):
+        return held, 0.0, 1.0
+    lo, hi = np.array(limits).T
+    return np.clip(a, lo, hi), float(np.any((a < lo) | (a > hi))), 0.0
+
+
 def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.ndarray:
     """The run's rows (:data:`rotor_compose.any_controller.TRMS_COLUMNS`, t from 0) from
     the contract's topics: each sample's encoders and tachometers and the command that
@@ -111,19 +125,10 @@ def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.nda
     stamps = sorted(set(enc) & set(tach))
     if not stamps:
         return np.zeros((0, len(TRMS_COLUMNS)))
-    lo, hi = np.array(limits).T
     held = np.zeros(len(limits))
     rows = []
     for ns in stamps:
-        answer = m.answers.get(ns)
-        beyond = rejected = 0.0
-        if answer is not None:
-            a = np.array(answer, dtype=float)
-            if a.shape != held.shape or not np.all(np.isfinite(a)):
-                rejected = 1.0
-            else:
-                beyond = float(np.any((a < lo) | (a > hi)))
-                held = np.clip(a, lo, hi)
+        held, beyond, rejected = _taken(m.answers.get(ns), held, limits)
         # Saturated: the command held is at a limit, whoever clipped it (the law itself,
         # as TSMC does, or the plant): the same test for every controller.
         at_limit = float(contract.at_limit(held, limits))
@@ -185,22 +190,13 @@ def heli_contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...],
     enc = m.samples[contract.TOPIC_ENCODERS]
     stamps = sorted(enc)
     track = TrackingReference(reference)
-    lo, hi = np.array(limits).T
     held = np.zeros(len(limits))
     rows = []
     for ns in stamps:
         t = stamp_seconds(ns - stamps[0])
         eps, theta, phi = enc[ns][:3]
         ref = track.step(t, eps, phi)
-        answer = m.answers.get(ns)
-        beyond = rejected = 0.0
-        if answer is not None:
-            a = np.array(answer, dtype=float)
-            if a.shape != held.shape or not np.all(np.isfinite(a)):
-                rejected = 1.0
-            else:
-                beyond = float(np.any((a < lo) | (a > hi)))
-                held = np.clip(a, lo, hi)
+        held, beyond, rejected = _taken(m.answers.get(ns), held, limits)
         rows.append([t, eps, theta, phi, *ref.outputs, *ref.inputs, *held,
                      float(contract.at_limit(held, limits)), beyond, rejected])
     return np.array(rows).reshape(-1, len(HELI_COLUMNS))

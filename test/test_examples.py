@@ -44,9 +44,13 @@ def test_the_lqr_design_is_stable_and_its_file_has_not_drifted() -> None:
     d = design_lqr(params)
     assert d.K.shape == (2, 8)
     assert np.all(d.closed_loop.real < 0)
-    text = (ROOT / "examples" / "trms_lqr.yaml").read_text(encoding="utf-8")
-    fresh = lqr_config(params)
-    why = "regenerate: rotor_analysis trms --lqr-config > examples/trms_lqr.yaml"
+    _assert_not_drifted("trms_lqr.yaml", lqr_config(params), "trms")
+
+
+def _assert_not_drifted(name: str, fresh: str, rig: str) -> None:
+    """examples/NAME is what rotor_analysis RIG --lqr-config prints now."""
+    text = (ROOT / "examples" / name).read_text(encoding="utf-8")
+    why = f"regenerate: rotor_analysis {rig} --lqr-config > examples/{name}"
     # The comments (weights, eigenvalues to 3 decimals) to the letter; the gains to 1e-9:
     # another CPU's BLAS rounds the last digits of the Riccati solution differently
     # (seen: 1e-13 relative), which is no drift of the design.
@@ -91,16 +95,7 @@ def test_the_helicopter_lqr_design_is_stable_and_its_file_has_not_drifted() -> N
     d = design_heli_lqr(np.array(r["A"]), np.array(r["B"]), r["hover_voltage_each"])
     assert d.K.shape == (2, 8)
     assert np.all(d.closed_loop.real < 0)
-    text = (ROOT / "examples" / "heli_lqr.yaml").read_text(encoding="utf-8")
-    fresh = _heli_fresh()
-    why = "regenerate: rotor_analysis heli3dof --lqr-config > examples/heli_lqr.yaml"
-    assert [ln for ln in text.splitlines() if ln.startswith("#")] == \
-        [ln for ln in fresh.splitlines() if ln.startswith("#")], why
-    stored, now = yaml.safe_load(text), yaml.safe_load(fresh)
-    assert stored.keys() == now.keys(), why
-    for key in stored:
-        np.testing.assert_allclose(stored[key], now[key], rtol=1e-9, atol=1e-12,
-                                   err_msg=f"{key}: {why}")
+    _assert_not_drifted("heli_lqr.yaml", _heli_fresh(), "heli3dof")
 
 
 @pytest.mark.parametrize("scenario", ["nominal", "paper_comparison"])
