@@ -19,7 +19,8 @@ through the reference model, ``rotor_base.reference_model.TrackingReference``, t
 paper's reference in ``config/mfc.yaml`` unless another is given): the controller gets
 their parameters in its context and builds them itself, sample by sample, and the
 figures measure tracking against the same signals, from the encoder readings. Over DDS
-(``rig heli3dof --controller``) they are not handed over yet (issue 22).
+``rig heli3dof --controller`` hands the same parameters to the controller node
+(``reference.*``) and stores them in the bag for ``bag_review``.
 """
 
 from __future__ import annotations
@@ -106,7 +107,8 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     seed : int
         Seed of the sensor noise.
     plant_params : path or mapping, optional
-        The plant's parameter file (or its flat parameters), default ``config/trms.yaml``.
+        The plant's parameter file (or its flat parameters), default
+        ``config/<rig>.yaml``.
     duration : float, optional
         Overrides the scenario's duration [s].
     reference : ReferenceParams, optional
