@@ -131,19 +131,31 @@ def _held_commands(bag: BagContents, rig: contract.RigContract, run: dict[str, A
                    t_enc: np.ndarray, angles: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """The samples in stamp order and the command in force at each [V], shape (n, k):
-    ``motor_voltage`` paired with the samples by the recorder's receive times
-    (:class:`rotor_base.answers.AnswerPairing`, lock-step as the run info says), clipped to
+    ``motor_voltage`` paired with the samples by the recorder's receive times (lock-step,
+    as the run info says: by the times the writers sent them;
+    :class:`rotor_base.answers.AnswerPairing`), clipped to
     the limits, held between answers (0 V before the first), as the plant holds them;
     ``None`` when no command is valid."""
     ns = rig.namespace
-    log_enc = [log for log, _ in decode(bag, f"{ns}/{contract.TOPIC_ENCODERS}")]
+    enc_topic = f"{ns}/{contract.TOPIC_ENCODERS}"
     topic = f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
     commands = decode(bag, topic) if topic in bag.messages else []
-    # Both topics in the order the recorder received them (a sample before a command of
-    # the same receive time).
-    events = sorted([(log, 0, k) for k, log in enumerate(log_enc)]
-                    + [(log, 1, k) for k, (log, _) in enumerate(commands)])
-    pairing = AnswerPairing(lockstep=run.get("mode") == "lockstep")
+    lockstep = run.get("mode") == "lockstep"
+    if lockstep and not ({enc_topic, topic} & set(bag.skipped)):
+        # The order the plant and the controller sent them in (the writers' own stamps:
+        # one clock, one machine): in lock-step the causal order itself. The recorder's
+        # receive times are not: its executor takes a burst of one topic before the
+        # other, and in a suite run 1 of 2 reviews paired a command with the sample after
+        # the one it answered (bag_review's effort then differed from rig's).
+        t_enc_sent = [pub for _, pub, _ in bag.messages[enc_topic]]
+        t_cmd = [pub for _, pub, _ in bag.messages.get(topic, ())]
+    else:
+        t_enc_sent = [log for log, _ in decode(bag, enc_topic)]
+        t_cmd = [log for log, _ in commands]
+    # Both topics in that order (a sample before a command of the same time).
+    events = sorted([(t, 0, k) for k, t in enumerate(t_enc_sent)]
+                    + [(t, 1, k) for k, t in enumerate(t_cmd)])
+    pairing = AnswerPairing(lockstep=lockstep)
     for _, kind, k in events:
         if kind == 0:
             pairing.sample(k)

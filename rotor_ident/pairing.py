@@ -86,7 +86,13 @@ class InputPairing:
                 u, e = (0.0, 0.0), (0.0, 0.0)
             elif prev in self.u_by_stamp:
                 u, e = self.u_by_stamp[prev], self.e_by_stamp[prev]
-            elif not self.seen_state or len(self.pending) > self.max_pending:
+            elif (not self.seen_state or len(self.pending) > self.max_pending
+                  or any(k > prev for k in self.u_by_stamp)):
+                # No answer to `prev`, and none will come: the controller publishes its
+                # answers in order on one reliable topic, so one to a later sample means
+                # that to `prev` was lost (a reader that had not yet matched the writer
+                # drops what it sends). Waiting for it held every later sample 50 deep,
+                # and a lock-step controller 5 s for each verdict (49 in a row).
                 u, e = self.latest_u, self.errors
                 self.unpaired += self.seen_state
             else:

@@ -472,9 +472,10 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     returns rig's JSON summary."""
     import numpy as np
 
+    log = tmp_path / "nodes.log"
     rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *args, "--mode",
                           "lockstep", "--csv", str(tmp_path / "rig.csv"), "--json",
-                          *rig_extra],
+                          "--log", str(log), *rig_extra],
                          env=ros_env, cwd=ROOT, capture_output=True, text=True,
                          timeout=RIG_RUN_GUARD,
                          check=False)
@@ -482,7 +483,10 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     assert leftover_nodes(ros_env["ROS_DOMAIN_ID"]) == []
     # Nobody advanced or answered without waiting: the condition for equal rows.
     info = json.loads(rig.stdout)
-    assert (info["lockstep_timeouts"], info.get("estimate_waits_timed_out", 0)) == (0, 0)
+    # On a failure, what the nodes said (a gate that joined without its peer warns).
+    said = log.read_text(errors="replace")[-6000:] if log.exists() else ""
+    assert (info["lockstep_timeouts"], info.get("estimate_waits_timed_out", 0)) == (0, 0), \
+        rig.stderr[-2000:] + "\n--- nodes.log, its end ---\n" + said
     sim = run_module("rotor_compose.sim", *args, "--csv", str(tmp_path / "sim.csv"))
     assert sim.returncode == 0, sim.stderr
     a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)

@@ -49,3 +49,22 @@ def test_a_controller_that_stops_answering_is_bridged_and_counted() -> None:
     assert released
     assert released[0].u_held == (5.0, 0.0)
     assert p.unpaired >= 1
+
+
+def test_a_lost_answer_is_not_waited_for_once_a_later_one_came() -> None:
+    """The controller's answers come in order on one reliable topic: an answer to a later
+    sample means the one waited for was lost (a reader not yet matched with the writer
+    drops it). The pairing goes on at once with the latest command, counted, instead of
+    holding up to 50 samples for it."""
+    p = InputPairing()
+    p.sample(0, A0)
+    p.state(0, 0.0, 0.0, 1.0, 1.0)
+    (s1,) = p.sample(2, A1)                   # paired with the answer to 0
+    assert s1.u_held == (2.0, 0.0)
+    p.command(1.5, 0.5)                       # the answer to sample 2 is lost
+    assert p.sample(4, A2) == []              # waits: the answer may be on its way
+    (s2,) = p.state(4, 0.01, 0.02, 3.0, 1.0)  # the answer to 4 came: 2's never will
+    assert (s2.ns, s2.u_held) == (4, (2.0, 1.0))
+    assert p.unpaired == 1
+    (s3,) = p.sample(6, A2)                   # and from there on, paired by stamp
+    assert s3.u_held == (4.0, 2.0)
