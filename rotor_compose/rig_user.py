@@ -33,7 +33,7 @@ import numpy as np
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
-from rotor_base.paramspec import load_ros_params
+from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import load_controller
 from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.resources import default_config
@@ -43,7 +43,6 @@ from rotor_compose.any_controller import (
     HELI_COLUMNS,
     TRMS_COLUMNS,
     heli_figures,
-    paper_reference,
 )
 from rotor_compose.graph_run import Graph, NodeProc, Summary, Text, plant_status
 from rotor_compose.sim import format_summary, scenario_for
@@ -222,7 +221,9 @@ def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     if _LAW.match(args.controller):
         told["sample_period"] = 1.0 / plant.node.sensor_rate
         told["motors_held_after"] = plant.node.command_timeout
-    reference = paper_reference()
+    # The reference the figures measure against is the one the controller is told.
+    reference = build(ReferenceParams, {k[len("reference."):]: v for k, v in told.items()
+                                        if k.startswith("reference.")})
     graph = Graph(contract.HELI3DOF.namespace,
                   NodeProc("rotor_plant.heli3dof.node", plant_file,
                            {**scenario.plant, "seed": args.seed}),
