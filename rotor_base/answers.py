@@ -1,18 +1,27 @@
 """Commands paired with the samples they answer, from the order they arrive in.
 
 ``motor_voltage`` carries no stamp (docs/contract.md): a witness of the loop (``rig``'s
-monitor live, ``bag_review`` from the recorder's receive times) pairs each command with
-the newest sample it has seen when the command comes. In lock-step that is not enough:
-the plant sends sample k+1 as soon as the answer to k reaches it, and the answer to k+1
-can reach the witness before k+1 itself does (two topics, two paths). Measured: a fast
-helicopter law over DDS had 142 of 1000 rows hold the next sample's command. So in
-lock-step, where each sample gets one answer, a command that comes while the newest
-sample has its answer already is held for the next sample. A controller that answers a
-sample twice (a fault the plant counts, ``extra_answers``) shifts the pairs after it.
+monitor live, ``bag_review`` from a bag) pairs each command with a sample by the order
+the two topics arrive in.
+
+In real time a command answers the newest sample seen when it comes.
+
+In lock-step that is not enough. The plant sends sample k+1 as soon as the answer to k
+reaches it, and a witness receives the two topics by two paths: the answer to k+1 can
+reach it before k+1 itself, and the answer to sample 0 before sample 0. Measured:
+a fast helicopter law over DDS had 142 of 1000 rows hold the next sample's command;
+after a rule that held an answer only while the newest sample had one already, a CI
+run still paired every row with the next sample's command, the first answer having
+come before the first sample. Lock-step gives each sample one answer, in order, so
+there the i-th command answers the i-th sample, whatever the interleaving of the two
+topics. Exact while the plant counts no ``lockstep_timeouts`` whose answer never came
+and no ``extra_answers`` (both in rig's summary): each of those shifts the pairs after
+it by one.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from typing import Any
 
 
@@ -33,20 +42,27 @@ class AnswerPairing:
     def __init__(self, lockstep: bool) -> None:
         self.lockstep = lockstep
         self.answers: dict[int, Any] = {}
-        self.newest: int | None = None
-        self._early: list[Any] = []
+        self._newest: int | None = None
+        # Lock-step: the samples still without an answer and the commands still without
+        # a sample, each in the order they came.
+        self._unanswered: deque[int] = deque()
+        self._unpaired: deque[Any] = deque()
 
     def sample(self, ns: int) -> None:
         """A sample stamped ``ns`` [ns] came."""
-        self.newest = ns
-        if self._early and ns not in self.answers:
-            self.answers[ns] = self._early.pop(0)
+        self._newest = ns
+        if self.lockstep:
+            self._unanswered.append(ns)
+            self._pair()
 
     def answer(self, command: Any) -> None:
-        """A command came (before any sample: it answers none)."""
-        if self.newest is None:
-            return
-        if self.lockstep and self.newest in self.answers:
-            self._early.append(command)
-        else:
-            self.answers[self.newest] = command
+        """A command came. In real time, one before any sample answers none."""
+        if self.lockstep:
+            self._unpaired.append(command)
+            self._pair()
+        elif self._newest is not None:
+            self.answers[self._newest] = command
+
+    def _pair(self) -> None:
+        while self._unanswered and self._unpaired:
+            self.answers[self._unanswered.popleft()] = self._unpaired.popleft()

@@ -213,14 +213,18 @@ def test_a_misspelled_law_is_refused_before_any_run_of_rig_or_the_scorecard(tmp_
 
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
-def test_a_second_command_source_beside_the_controller_is_named(ros_env, tmp_path, procs,
-                                                                mode) -> None:
+def test_a_second_command_source_beside_the_controller_is_named(ros_env, ros_node, tmp_path,
+                                                                procs, mode) -> None:
     """A `ros2 topic pub` left running on motor_voltage: in real time the plant takes both
     and rig names it among the controller's faults; in lock-step the plant holds its clock
     (it cannot tell whose answer is the sample's) and rig gives up naming it, instead of
     stalling until its deadline."""
     stray = procs.run([sys.executable, str(TEST / "plain_controller.py"), "stray",
                        "--ros-args", "-r", "__ns:=/trms"])
+    # On the graph before rig starts: a 2 s real-time run is shorter than a Python node's
+    # start-up on a loaded machine (one idle run saw one publisher of motor_voltage).
+    assert ros_node.spin_until(
+        lambda: ros_node.count_publishers("/trms/motor_voltage") == 1, 60), "no stray"
     # Lock-step holds once the plant has discovered the stray (a pre-existing participant:
     # well under a second); a 2 s run here takes about one, so the lock-step run is long
     # enough to be held, whatever the machine.
