@@ -31,12 +31,12 @@ $(STAMP): $(REQS)
 	@echo "$(VENV)/ is ready"
 
 demo: $(STAMP)
-	$(PY) -m rotor_compose.analysis trms
+	$(PY) -m rotor_compose.analysis.trms trms
 	mkdir -p runs
-	$(PY) -m rotor_compose.rig trms --scenario pitch_disturbance --mode realtime \
+	$(PY) -m rotor_compose.bringup.cli trms --scenario pitch_disturbance --mode realtime \
 		--csv runs/demo_pitch_disturbance.csv --log runs/demo_nodes.log \
 		--bag runs/demo --overwrite
-	$(PY) -m rotor_compose.review_fit runs/demo --plot runs/demo.png
+	$(PY) -m rotor_compose.review.cli runs/demo --plot runs/demo.png
 
 # The tiers (test/conftest.py): markers set from what a test starts, held by a guard.
 # pytest-xdist workers on the 2-core machine: two for the fast tier (CPU-bound: a third
@@ -52,7 +52,7 @@ test-all: $(STAMP)
 	$(PY) -m pytest -n 3 --dist loadfile $(PYTEST_ARGS)
 
 paper: $(STAMP)
-	$(PY) -m rotor_compose.paper --out runs/paper
+	$(PY) -m rotor_compose.review.paper --out runs/paper
 
 bench: $(STAMP)
 	cd benchmarks && ../$(PY) run_all.py

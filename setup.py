@@ -1,7 +1,7 @@
 """Build script: one ament_python package, ``rotor_plant``, shipping every ``rotor_*``
-Python package (rotor_base, rotor_ros, rotor_plant, rotor_control, rotor_ident, rotor_bag,
-rotor_compose, and their subpackages) and every executable, so that ``ros2 run rotor_plant
-<exe>`` finds them all."""
+Python package (rotor_base, rotor_ros, rotor_driver, rotor_plant, rotor_control, rotor_ident,
+rotor_bag, rotor_compose, and their subpackages) and every executable, so that
+``ros2 run rotor_plant <exe>`` finds them all."""
 
 import re
 import runpy
@@ -31,7 +31,7 @@ EXTRAS = {
     "calibration": [*BAGS, "numba"],
     "jit": ["numba"],                           # compiled kernels (optional, faster)
     "dask": ["distributed"],                    # rotor_sim --dask
-    "gym": ["gymnasium"],                       # rotor_compose.gym_env
+    "gym": ["gymnasium"],                       # rotor_compose.simulation.gym_env
 }
 EXTRAS["offline"] = sorted({p for k in ("review", "analysis", "calibration") for p in EXTRAS[k]})
 

@@ -28,7 +28,8 @@ from typing import Any
 from calibration_runner import RigCases, run_case
 from common import ROOT, machine
 
-from rotor_compose import calib_check, trms_loop
+from rotor_compose.calibration import check as calib_check
+from rotor_compose.simulation import trms_loop
 
 GOAL = 0.25
 TRMS_CASES = [
@@ -44,7 +45,7 @@ TRMS_VALIDATION = ("pitch_disturbance", "yaw_disturbance", "from_rest")
 
 def _trms_offline_fit(truth: dict[str, Any], nominal: dict[str, Any], ctrl: list[Any],
                       scenario: Any, seed: int) -> tuple[dict[str, Any], dict[str, Any]]:
-    from rotor_compose.calib_trms import TrmsCalibration
+    from rotor_compose.calibration.trms import TrmsCalibration
 
     rows = trms_loop.run_closed_loop(trms_loop.setup_run(truth, ctrl[0], scenario, seed))
     res = TrmsCalibration([calib_check.trms_record(rows)], nominal).fit()

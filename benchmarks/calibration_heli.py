@@ -7,7 +7,8 @@ from typing import Any
 from calibration_runner import RigCases
 
 from rotor_base.paramspec import build, split_params
-from rotor_compose import calib_check, heli_loop
+from rotor_compose.calibration import check as calib_check
+from rotor_compose.simulation import heli_loop
 from rotor_plant.heli3dof.rig import HeliRigParams, true_p
 
 HELI_CASES = [
@@ -27,7 +28,7 @@ HELI_VALIDATION = (("nominal", 90.0),)
 
 def _offline_fit(truth: dict[str, Any], nominal: dict[str, Any], ctrl: list[Any],
                  scenario: Any, seed: int) -> tuple[dict[str, Any], dict[str, Any]]:
-    from rotor_compose.calib_heli import HeliCalibration
+    from rotor_compose.calibration.heli import HeliCalibration
 
     rows = heli_loop.run_closed_loop(heli_loop.setup_run(truth, ctrl[0], ctrl[1], scenario,
                                                          seed, "none"))

@@ -20,9 +20,10 @@ import common  # noqa: F401 (puts the checkout on sys.path, as every benchmark)
 
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
-from rotor_compose import calib_check, calibrate
-from rotor_compose.calib_file import write_calibrated
-from rotor_compose.scenarios import Scenario, load_scenarios, pick
+from rotor_base.scenarios import Scenario, load_scenarios, pick
+from rotor_compose.calibration import check as calib_check
+from rotor_compose.calibration import cli as calibrate
+from rotor_compose.calibration.param_file import write_calibrated
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,7 @@ def record_bag(rig: str, plant_file: Path, bag: Path, seed: int, log: Path,
                timeout: float) -> None:
     """The identification run of a plant, over DDS in lock-step, recorded to ``bag``."""
     env = {**os.environ, "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "77")}
-    cmd = [sys.executable, "-m", "rotor_compose.rig", rig, "--scenario", "identification",
+    cmd = [sys.executable, "-m", "rotor_compose.bringup.cli", rig, "--scenario", "identification",
            "--mode", "lockstep", "--seed", str(seed), "--params-file", str(plant_file),
            "--bag", str(bag), "--overwrite", "--log", str(log), "--json"]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout,

@@ -40,8 +40,8 @@ from common import emit
 from rotor_base.metrics import chatter_summary
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
-from rotor_compose import heli_loop, trms_loop
-from rotor_compose.scenarios import load_scenarios, pick
+from rotor_base.scenarios import load_scenarios, pick
+from rotor_compose.simulation import heli_loop, trms_loop
 
 # Issue 27: the command while the beam recovers. Each candidate's overrides are on
 # config/tsmc.yaml (all new knobs explicit, so "before" stays what it was).

@@ -65,7 +65,7 @@ def run(only: list[str]) -> list[dict[str, Any]]:
         for name, path in bags(Path(tmp)).items():
             if only and not any(o in name for o in only):
                 continue
-            for tool, extra in (("rotor_compose.review_fit", []),
+            for tool, extra in (("rotor_compose.review.cli", []),
                                 ("rotor_bag.repair", [str(Path(tmp) / "out.mcap"),
                                                       "--overwrite"])):
                 m = measure([sys.executable, "-m", tool, str(path), *extra])

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from common import ROOT, emit
 
-from rotor_compose.graph_run import graph_env, node_command
+from rotor_compose.bringup.graph_run import graph_env, node_command
 
 
 def _env(domain: int) -> dict[str, str]:

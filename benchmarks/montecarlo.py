@@ -14,8 +14,8 @@ from common import emit
 
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
-from rotor_compose import montecarlo as mc
-from rotor_compose.scenarios import load_scenarios, pick
+from rotor_base.scenarios import load_scenarios, pick
+from rotor_compose.simulation import montecarlo as mc
 
 
 def specs(n: int, duration: float) -> list[mc.RunSpec]:

@@ -17,10 +17,10 @@ from common import best_of, emit
 
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
-from rotor_compose.heli_loop import run_closed_loop as heli_run
-from rotor_compose.heli_loop import setup_run as heli_setup
-from rotor_compose.scenarios import load_scenarios, pick
-from rotor_compose.trms_loop import run_closed_loop, setup_run
+from rotor_base.scenarios import load_scenarios, pick
+from rotor_compose.simulation.heli_loop import run_closed_loop as heli_run
+from rotor_compose.simulation.heli_loop import setup_run as heli_setup
+from rotor_compose.simulation.trms_loop import run_closed_loop, setup_run
 
 
 def trms_setup(duration: float):

@@ -30,7 +30,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from rotor_compose.graph_run import node_command
+from rotor_compose.bringup.graph_run import node_command
 
 
 def main() -> None:

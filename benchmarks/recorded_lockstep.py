@@ -45,10 +45,12 @@ def run(duration: float, acked: bool, freeze: float, domain: int) -> dict[str, f
     env = _env(domain)
     with tempfile.TemporaryDirectory() as tmp:
         bag, log = Path(tmp) / "bag", Path(tmp) / "nodes.log"
-        rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
-                                "lockstep", "--duration", str(duration), "--bag", str(bag),
-                                "--log", str(log), *([] if acked else ["--no-ack"])], env=env,
-                               cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.bringup.cli", "trms",
+                                "--mode", "lockstep", "--duration", str(duration),
+                                "--bag", str(bag), "--log", str(log),
+                                *([] if acked else ["--no-ack"])],
+                               env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
         if freeze > 0:
             # A third of the run at about 2.5x real time, after start-up.
             while "plant up" not in (log.read_text() if log.exists() else ""):

@@ -25,9 +25,9 @@ from typing import Any
 from common import ROOT, emit
 from lockstep import _env
 
-from rotor_compose.graph_run import NodeProc, ros_value, run_graph
-from rotor_compose.rig import trms_graph
-from rotor_compose.udp_pair import bound_port
+from rotor_compose.bringup.cli import trms_graph
+from rotor_compose.bringup.graph_run import NodeProc, ros_value, run_graph
+from rotor_compose.bringup.udp_pair import bound_port
 
 CFG = ROOT / "config"
 
@@ -44,14 +44,14 @@ def run(scenario: str, seed: int, udp: bool, env: dict[str, str]) -> dict[str, A
     if udp:
         overrides = {**graph.plant.overrides}           # the scenario's and the seed
         port_file = Path(tempfile.mkdtemp(prefix="udp_bench_")) / "port"
-        cmd = [sys.executable, "-m", "rotor_plant.udp_firmware", "--port", "0",
+        cmd = [sys.executable, "-m", "rotor_plant.trms.udp.firmware", "--port", "0",
                "--port-file", str(port_file), "--params-file", str(CFG / "trms.yaml")]
         for name, value in overrides.items():
             cmd += ["-p", f"{name}:={ros_value(value)}"]
         firmware = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
                                     stderr=subprocess.STDOUT)
         port = bound_port(port_file, firmware, 120.0)
-        graph.plant = NodeProc("rotor_plant.udp_driver_node", CFG / "trms_udp.yaml",
+        graph.plant = NodeProc("rotor_plant.trms.udp.driver_node", CFG / "trms_udp.yaml",
                                {"port": port})
     try:
         rows, info = run_graph(graph, "realtime", env)

@@ -26,8 +26,8 @@ from typing import Any
 
 from common import emit
 
-from rotor_compose.udp_pair import bound_port
-from rotor_plant import udp_frames as uf
+from rotor_compose.bringup.udp_pair import bound_port
+from rotor_plant.trms.udp import frames as uf
 
 
 class Owner:
@@ -110,7 +110,7 @@ def run(seconds: float, rate: float) -> list[dict[str, Any]]:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "fw.log"
         with open(log, "wb") as f:
-            fw = subprocess.Popen([sys.executable, "-m", "rotor_plant.udp_firmware", "--port",
+            fw = subprocess.Popen([sys.executable, "-m", "rotor_plant.trms.udp.firmware", "--port",
                                    "0", "--port-file", str(Path(tmp) / "port")], stdout=f,
                                   stderr=subprocess.STDOUT)
         try:

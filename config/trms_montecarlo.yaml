@@ -1,4 +1,4 @@
-# Parameter distributions of `rotor_sim trms --runs N` (rotor_compose/montecarlo.py).
+# Parameter distributions of `rotor_sim trms --runs N` (rotor_compose/simulation/montecarlo.py).
 # The plant is drawn, the controller keeps its nominal model: a robustness study.
 # Kinds: uniform_rel s (nominal x U(1-s, 1+s)), normal_rel s (nominal x (1 + N(0, s))),
 # uniform [a, b], normal [mean, std]. Names are trms_node parameters.

@@ -6,7 +6,7 @@ example of docs/controllers.md.
 
 Written as a student would write one: it imports no plant model. Its gains come from
 ``examples/heli_lqr.yaml``, designed by ``rotor_analysis heli3dof --lqr-config`` from the
-rig's linearisation about hover in volts (rotor_compose.lqr_design); it knows the rig
+rig's linearisation about hover in volts (rotor_compose.analysis.lqr_design); it knows the rig
 only through the :class:`~rotor_base.protocols.ControllerContext`: the sample period, the
 limits and the scenario's reference, which it follows through
 :class:`~rotor_base.reference_model.TrackingReference` (the reference model's outputs and

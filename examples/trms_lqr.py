@@ -5,7 +5,7 @@
 
 Written as a student would write one: it imports no plant model. Its gains come from
 ``examples/trms_lqr.yaml``, designed by ``rotor_analysis trms --lqr-config`` from the rig's
-linearisation in volts (rotor_compose.lqr_design); it knows the rig only through the
+linearisation in volts (rotor_compose.analysis.lqr_design); it knows the rig only through the
 :class:`~rotor_base.protocols.ControllerContext` (encoder offsets, sample period, limits).
 """
 

@@ -345,7 +345,7 @@ def heli_figures(bag: BagContents) -> dict[str, Any]:
 def _heli_any_controller(bag: BagContents) -> dict[str, Any]:
     """:func:`heli_figures` of a run without ``mfc_state`` (``rig heli3dof --controller``):
     from the encoders, ``motor_voltage`` and the reference the run info stores, as ``rig``
-    computes them (``rotor_compose.any_controller.heli_figures``)."""
+    computes them (``rotor_compose.simulation.any_controller.heli_figures``)."""
     loop = heli_closed_loop(bag, run_info(bag))
     if isinstance(loop, str):
         return {"error": loop}

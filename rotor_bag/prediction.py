@@ -1,7 +1,7 @@
 """A model's prediction of a recorded run beside the measurement: what review shows of a fit.
 
 The bag tools know no plant model (rank 2: ``rotor_bag`` never imports
-``rotor_plant``). Whoever has one (``rotor_compose.review_fit``, behind the
+``rotor_plant``). Whoever has one (``rotor_compose.review.cli``, behind the
 ``bag_review`` command) replays the bag's recorded commands through it and
 hands the result here as a :class:`Prediction`; this module turns it into
 the residual figures of :mod:`rotor_base.vocabulary` (``fit_samples``,

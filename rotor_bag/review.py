@@ -18,7 +18,7 @@ a readable ROS 2 bag, or whose contents contradict the topic contract (joint
 names, state names, stored parameters), is one line on stderr and exit code 2.
 
 The ``bag_review`` command is this review plus the fit of a plant model to an
-identification run (``rotor_compose.review_fit``: the bag tools know no
+identification run (``rotor_compose.review.cli``: the bag tools know no
 model); ``python -m rotor_bag.review`` is the review without the fit.
 """
 
@@ -315,7 +315,7 @@ def export_csv(bag: BagContents, directory: Path) -> list[Path]:
     return written
 
 
-#: What a composition adds to the review of one bag (``rotor_compose.review_fit``: the
+#: What a composition adds to the review of one bag (``rotor_compose.review.cli``: the
 #: fit of a plant model): called with the bag's path, its contents, its report (which it
 #: may extend, JSON-ready) and the parsed arguments; returns the predictions to draw.
 Extension = Callable[[str, BagContents, dict[str, Any], argparse.Namespace],

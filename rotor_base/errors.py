@@ -20,13 +20,3 @@ class ModelError(ValueError):
 
 class CommandError(ValueError):
     """A motor command is malformed (wrong length or not finite)."""
-
-
-class FrameError(ValueError):
-    """A frame on a rig's link is malformed: short, bad magic or version, wrong length, or
-    failing its CRC. The message names what was wrong and what was expected."""
-
-
-class LinkError(ConnectionError):
-    """A rig's link is dead: no valid frame within its timeout, or it cannot be opened.
-    The message names the link."""

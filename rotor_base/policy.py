@@ -7,7 +7,7 @@ trains is what the controller kit runs.
 ``MyPolicy`` is then a controller like any other: ``simulate(MyPolicy, "trms")``,
 ``rotor_sim trms --controller my_module:MyPolicy``, ``rig trms --controller
 my_module:MyPolicy``. The observation is :func:`observation` of each sample, the same
-function ``rotor_compose.gym_env.TrmsEnv`` observes with, so a policy trained there sees
+function ``rotor_compose.simulation.gym_env.TrmsEnv`` observes with, so a policy trained there sees
 the same numbers on the rig (docs/controllers.md, "Learning a controller").
 """
 

@@ -84,7 +84,7 @@ class Reading(Protocol):
 @dataclass(frozen=True)
 class ControllerContext:
     """What a controller may know of the rig before the run: the contract, not the model.
-    A law class takes it in its constructor, offline (``rotor_compose.any_controller.
+    A law class takes it in its constructor, offline (``rotor_compose.simulation.any_controller.
     simulate``) and on the rig (``law_node``).
 
     Attributes
@@ -103,7 +103,7 @@ class ControllerContext:
         switched on, which the scenario sets; a node takes these as parameters
         ``<joint>_offset`` (``pitch_offset``, ``yaw_offset``).
     scenario : object, optional
-        Offline, the scenario run (a ``rotor_compose.scenarios.Scenario``: name,
+        Offline, the scenario run (a ``rotor_base.scenarios.Scenario``: name,
         duration, event time); on a node, None.
     seed : int
         The run's seed (sensor noise; 0 on a node).

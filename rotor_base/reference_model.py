@@ -9,7 +9,7 @@ square wave's level.
 
 These are the helicopter scenario's reference signals, not only the model-following
 law's: :class:`TrackingReference` gives them sample by sample to any controller
-(``rotor_compose.any_controller.simulate``) and to the figures of any run, which measure
+(``rotor_compose.simulation.any_controller.simulate``) and to the figures of any run, which measure
 tracking against the reference model's outputs. It lives here, beside the foundation,
 because the model-following law, the offline tools and a user's controller all use it
 and none may import another.

@@ -31,18 +31,18 @@ EXECUTABLES: dict[str, tuple[str, bool]] = {
     "mcap_recorder": ("rotor_bag.recorder_node:main", True),
     "bag_replay": ("rotor_bag.replay_node:main", True),
     "foxglove_bridge": ("rotor_bag.foxglove_node:main", True),
-    "trms_udp_driver": ("rotor_plant.udp_driver_node:main", True),
+    "trms_udp_driver": ("rotor_plant.trms.udp.driver_node:main", True),
     # tools that start or probe a graph
-    "rig": ("rotor_compose.rig:main", True),
-    "contract_check": ("rotor_compose.contract_check_node:main", True),
-    "trms_udp_pair": ("rotor_compose.udp_pair:main", True),
+    "rig": ("rotor_compose.bringup.cli:main", True),
+    "contract_check": ("rotor_driver.contract_check_node:main", True),
+    "trms_udp_pair": ("rotor_compose.bringup.udp_pair:main", True),
     # offline tools
-    "rotor_analysis": ("rotor_compose.analysis:main", False),
-    "rotor_sim": ("rotor_compose.sim:main", False),
-    "bag_review": ("rotor_compose.review_fit:main", False),
-    "rotor_calibrate": ("rotor_compose.calibrate:main", False),
+    "rotor_analysis": ("rotor_compose.analysis.trms:main", False),
+    "rotor_sim": ("rotor_compose.simulation.cli:main", False),
+    "bag_review": ("rotor_compose.review.cli:main", False),
+    "rotor_calibrate": ("rotor_compose.calibration.cli:main", False),
     "bag_repair": ("rotor_bag.repair:main", False),
-    "trms_udp_firmware": ("rotor_plant.udp_firmware:main", False),
+    "trms_udp_firmware": ("rotor_plant.trms.udp.firmware:main", False),
 }
 
 #: Exit status of an executable that needs ROS 2 where there is none.

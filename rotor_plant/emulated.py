@@ -1,4 +1,4 @@
-"""The emulated rig as a :class:`rotor_plant.driver_kit.Hardware` (real time), free of ROS.
+"""The emulated rig as a :class:`rotor_driver.kit.Hardware` (real time), free of ROS.
 
 :class:`EmulatedHardware` wraps a :class:`rotor_plant.plant_core.PlantCore`: the
 sample clock is the wall clock, a command is applied when it arrives (the rig
@@ -20,7 +20,7 @@ import numpy as np
 
 from rotor_base.errors import ModelError
 from rotor_base.stamps import stamp_ns
-from rotor_plant.driver_kit import Sample
+from rotor_driver.kit import Sample
 from rotor_plant.plant_core import PlantCore
 
 # How long before a sample's instant the sample clock wakes to prepare it [s].

@@ -1,6 +1,6 @@
 """The emulated plant node: a rig core behind the driver kit's shell.
 
-:class:`PlantNode` is a :class:`rotor_plant.shell_node.PlantShell` whose
+:class:`PlantNode` is a :class:`rotor_driver.shell_node.PlantShell` whose
 hardware is the emulated rig (:class:`rotor_plant.emulated.EmulatedHardware`).
 The shell owns command validation, the steady-clock watchdog, diagnostics and
 the exit paths; this module adds what only an emulator can do: start the
@@ -27,12 +27,12 @@ from rotor_base.errors import ConfigError
 from rotor_base.protocols import Rig
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.stamps import stamp_ns
-from rotor_plant.connect_node import ControllerWait
-from rotor_plant.driver_kit import Sample
+from rotor_driver.connect_node import ControllerWait
+from rotor_driver.kit import Sample
+from rotor_driver.shell_node import stamp_msg
 from rotor_plant.emulated import EmulatedHardware, check_state
 from rotor_plant.plant_core import core_for
 from rotor_plant.plant_params import PlantNodeParams
-from rotor_plant.shell_node import stamp_msg
 from rotor_ros.params import declare_and_load
 from rotor_ros.qos import contract_qos
 

@@ -40,8 +40,8 @@ from typing import Any
 
 import pytest
 
-from rotor_compose.graph_run import TRANSPORT_KEYS, graph_env
-from rotor_compose.processes import stop as stop_process
+from rotor_base.processes import stop as stop_process
+from rotor_compose.bringup.graph_run import TRANSPORT_KEYS, graph_env
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config"
@@ -386,7 +386,8 @@ def _record(rig: str, folder: Path) -> RecordedRun:
     bag = folder / "rig"
     try:
         started = time.monotonic()
-        res = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *RECORDED_RUNS[rig],
+        res = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli",
+                              *RECORDED_RUNS[rig],
                               "--bag", str(bag)], env=env, cwd=ROOT, capture_output=True,
                              text=True, timeout=RIG_RUN_GUARD, check=False)
         wall = time.monotonic() - started
@@ -473,7 +474,7 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     import numpy as np
 
     log = tmp_path / "nodes.log"
-    rig = subprocess.run([sys.executable, "-m", "rotor_compose.rig", *args, "--mode",
+    rig = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli", *args, "--mode",
                           "lockstep", "--csv", str(tmp_path / "rig.csv"), "--json",
                           "--log", str(log), *rig_extra],
                          env=ros_env, cwd=ROOT, capture_output=True, text=True,
@@ -487,7 +488,7 @@ def assert_lockstep_equals_sim(ros_env: dict[str, str], tmp_path: Path, args: li
     said = log.read_text(errors="replace")[-6000:] if log.exists() else ""
     assert (info["lockstep_timeouts"], info.get("estimate_waits_timed_out", 0)) == (0, 0), \
         rig.stderr[-2000:] + "\n--- nodes.log, its end ---\n" + said
-    sim = run_module("rotor_compose.sim", *args, "--csv", str(tmp_path / "sim.csv"))
+    sim = run_module("rotor_compose.simulation.cli", *args, "--csv", str(tmp_path / "sim.csv"))
     assert sim.returncode == 0, sim.stderr
     a = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
@@ -502,10 +503,10 @@ def start_firmware(procs: Processes, *fw_args: str) -> tuple[subprocess.Popen[by
     A port picked free beforehand could be taken before the firmware binds it (seen: an
     ephemeral port of another test's driver; the firmware exited, the driver waited 150 s).
     """
-    from rotor_compose.udp_pair import bound_port
+    from rotor_compose.bringup.udp_pair import bound_port
 
     port_file = procs.logdir / f"firmware{len(procs.procs)}.port"
-    proc = procs.run([sys.executable, "-m", "rotor_plant.udp_firmware", "--port", "0",
+    proc = procs.run([sys.executable, "-m", "rotor_plant.trms.udp.firmware", "--port", "0",
                       "--port-file", str(port_file), *fw_args])
     return proc, bound_port(port_file, proc, 180.0)
 

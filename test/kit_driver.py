@@ -16,8 +16,8 @@ import time
 
 from rotor_base import contract
 from rotor_base.rt_sched import apply_realtime_priority
-from rotor_plant.driver_kit import CommandGuard, Sample
-from rotor_plant.shell_node import PlantShell
+from rotor_driver.kit import CommandGuard, Sample
+from rotor_driver.shell_node import PlantShell
 from rotor_ros.runner import run_node
 
 TS = 0.002

@@ -1,6 +1,7 @@
-"""A user's controller on the emulated TRMS without ROS (``rotor_compose.any_controller``,
-``rotor_sim trms --controller``): our TSMC through the user's door gives rotor_sim's run to
-the bit, and a controller that answers badly is counted as the plant node counts it."""
+"""A user's controller on the emulated TRMS without ROS
+(``rotor_compose.simulation.any_controller``, ``rotor_sim trms --controller``): our TSMC
+through the user's door gives rotor_sim's run to the bit, and a controller that answers
+badly is counted as the plant node counts it."""
 
 from __future__ import annotations
 
@@ -18,16 +19,16 @@ from numpy.testing import assert_allclose, assert_array_equal
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import Sample
-from rotor_compose import montecarlo as mc
-from rotor_compose import trms_loop
-from rotor_compose.any_controller import (
+from rotor_compose.simulation import montecarlo as mc
+from rotor_compose.simulation import trms_loop
+from rotor_compose.simulation.any_controller import (
     TRMS_COLUMNS,
     ControllerContext,
     ControllerOutputError,
     load_controller,
     simulate,
 )
-from rotor_compose.sim import scenario_for
+from rotor_compose.simulation.cli import scenario_for
 from rotor_control.tsmc.controller import TsmcController, TsmcParams
 
 
@@ -171,7 +172,7 @@ def test_an_answer_that_is_no_command_is_refused_naming_the_sample(answer) -> No
 def test_a_controller_named_wrongly_is_refused_in_one_line(spec, why) -> None:
     with pytest.raises(ConfigError, match=why):
         load_controller(spec)
-    res = run_module("rotor_compose.sim", "trms", "--controller", spec)
+    res = run_module("rotor_compose.simulation.cli", "trms", "--controller", spec)
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1, res.stderr
     assert why in res.stderr
@@ -179,7 +180,8 @@ def test_a_controller_named_wrongly_is_refused_in_one_line(spec, why) -> None:
 
 def test_rotor_sim_runs_a_users_controller_and_prints_the_figures(tmp_path) -> None:
     csv = tmp_path / "run.csv"
-    res = run_module("rotor_compose.sim", "trms", "--controller", "test_any_controller:Tsmc",
+    res = run_module("rotor_compose.simulation.cli", "trms", "--controller",
+                     "test_any_controller:Tsmc",
                      "--duration", "8", "--json", "--csv", str(csv))
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
@@ -188,7 +190,7 @@ def test_rotor_sim_runs_a_users_controller_and_prints_the_figures(tmp_path) -> N
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert rows.shape == (4000, len(TRMS_COLUMNS))
     assert csv.read_text().splitlines()[0] == ",".join(TRMS_COLUMNS)
-    text = run_module("rotor_compose.sim", "trms", "--controller",
+    text = run_module("rotor_compose.simulation.cli", "trms", "--controller",
                       "test_any_controller:Tsmc", "--duration", "3").stdout
     assert "plant: clamped_commands 0, rejected_length 0" in text
     assert "settling time" in text
@@ -223,7 +225,8 @@ def test_the_example_of_docs_controllers_runs_as_printed(capsys) -> None:
     ("test_any_controller:_no_law", "which has no command_for"),
 ])
 def test_a_class_that_builds_no_controller_is_refused_in_one_line(spec, why) -> None:
-    res = run_module("rotor_compose.sim", "trms", "--controller", spec, "--duration", "0.1")
+    res = run_module("rotor_compose.simulation.cli", "trms", "--controller", spec,
+                     "--duration", "0.1")
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1, res.stderr
     assert why in res.stderr
@@ -237,7 +240,8 @@ def _monte_carlo(tmp_path, name: str, *args: str) -> list[dict[str, str]]:
     import csv
 
     out = tmp_path / f"{name}.csv"
-    res = run_module("rotor_compose.sim", "trms", "--runs", "3", "--jobs", "1", "--seed", "4",
+    res = run_module("rotor_compose.simulation.cli", "trms", "--runs", "3", "--jobs", "1",
+                     "--seed", "4",
                      "--duration", "4", "--csv", str(out), "--json", *args)
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["controller"] == (args[1] if args else "tsmc_node")
@@ -282,7 +286,7 @@ def test_monte_carlo_of_a_users_controller_runs_on_the_same_drawn_plants(tmp_pat
       str(CONFIG / "tsmc.yaml")), "not --controller-params"),
 ])
 def test_monte_carlo_refuses_a_bad_controller_in_one_line(args, why) -> None:
-    res = run_module("rotor_compose.sim", "trms", "--runs", "2", "--jobs", "1", *args)
+    res = run_module("rotor_compose.simulation.cli", "trms", "--runs", "2", "--jobs", "1", *args)
     assert res.returncode == 2
     assert why in res.stderr
 
@@ -294,14 +298,14 @@ class ThreeVolts(Constant):
 
 
 def test_rotor_sim_names_what_a_controller_did_wrong_as_rig_does() -> None:
-    res = run_module("rotor_compose.sim", "trms", "--controller",
+    res = run_module("rotor_compose.simulation.cli", "trms", "--controller",
                      "test_any_controller:ThreeVolts", "--duration", "1", "--json")
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     # rig_user.misbehaviour's words, from the plant core's counts.
     assert summary["controller_faults"] == [
         "500 commands of the wrong length and 0 not finite, rejected by the plant"]
-    ok = json.loads(run_module("rotor_compose.sim", "trms", "--controller",
+    ok = json.loads(run_module("rotor_compose.simulation.cli", "trms", "--controller",
                                "test_any_controller:Tsmc", "--duration", "1",
                                "--json").stdout)
     assert ok["controller_faults"] == []

@@ -15,9 +15,9 @@ from numpy.testing import assert_array_equal
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import ControllerContext, Sample
 from rotor_base.reference_model import ReferenceParams, SquareWave, TrackingReference
-from rotor_compose import heli_loop
-from rotor_compose.any_controller import HELI_COLUMNS, simulate
-from rotor_compose.sim import scenario_for
+from rotor_compose.simulation import heli_loop
+from rotor_compose.simulation.any_controller import HELI_COLUMNS, simulate
+from rotor_compose.simulation.cli import scenario_for
 from rotor_control.mfc.controller import MfcController, MfcParams
 
 
@@ -96,7 +96,7 @@ def test_another_reference_is_the_one_tracked_and_measured() -> None:
 
 
 def test_rotor_sim_runs_a_users_helicopter_controller(tmp_path) -> None:
-    res = run_module("rotor_compose.sim", "heli3dof", "--controller",
+    res = run_module("rotor_compose.simulation.cli", "heli3dof", "--controller",
                      "test_any_controller_heli:Hover", "--duration", "2", "--json",
                      "--csv", str(tmp_path / "run.csv"))
     assert res.returncode == 0, res.stderr

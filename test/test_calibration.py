@@ -20,11 +20,12 @@ from rotor_base.errors import ConfigError
 from rotor_base.excitation import Excitation, ExcitationParams
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.resources import default_config
-from rotor_compose import calib_check, trms_loop
-from rotor_compose.calib_data import CalibrationDataError, resolve_bag
-from rotor_compose.calib_file import calibrated_text
-from rotor_compose.calib_trms import TrmsCalibration
-from rotor_compose.scenarios import load_scenarios, pick
+from rotor_base.scenarios import load_scenarios, pick
+from rotor_compose.calibration import check as calib_check
+from rotor_compose.calibration.data import CalibrationDataError, resolve_bag
+from rotor_compose.calibration.param_file import calibrated_text
+from rotor_compose.calibration.trms import TrmsCalibration
+from rotor_compose.simulation import trms_loop
 from rotor_control.tsmc.controller import TsmcController, TsmcParams
 
 TRMS_FACTORS = {"model.k_fv": 1.2, "model.k_fh": 0.85, "model.m_cb": 1.3, "model.f_rv": 3.0,
@@ -138,7 +139,7 @@ def _run(args: list[str], env: dict[str, str], timeout: float = 600
          ) -> subprocess.CompletedProcess[str]:
     """``python -m ARGS``: ``rig`` as its own process (it starts the nodes), the offline
     tools in this process (the same code; a fresh interpreter costs seconds)."""
-    if args[0] != "rotor_compose.rig":
+    if args[0] != "rotor_compose.bringup.cli":
         return run_module(*args)
     return subprocess.run([sys.executable, "-m", *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, check=False)
@@ -165,7 +166,7 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
         str(hidden)], (8000, len(trms_loop.COLUMNS)), ("--bag", str(bag_dir / "ident_0.mcap")))
     assert (bag_dir / "ident_0.mcap").exists()
     out, report = tmp_path / "calibrated.yaml", tmp_path / "report"
-    cal = _run(["rotor_compose.calibrate", "trms", str(bag_dir), "--out", str(out),
+    cal = _run(["rotor_compose.calibration.cli", "trms", str(bag_dir), "--out", str(out),
                 "--report", str(report), "--json"],
                ros_env)
     assert cal.returncode == 0, cal.stderr
@@ -186,7 +187,7 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
     assert "fitted from ident_0.mcap" in out.read_text(encoding="utf-8")
     assert f"sha256 {digest}" in out.read_text(encoding="utf-8")
     # bag_review of the identification run: the excitation and the fit of each model.
-    review = _run(["rotor_compose.review_fit", str(bag_dir), "--model", str(nominal_file),
+    review = _run(["rotor_compose.review.cli", str(bag_dir), "--model", str(nominal_file),
                    "--model", str(out), "--json"], ros_env)
     assert review.returncode == 0, review.stderr
     trms = json.loads(review.stdout)["rigs"]["trms"]
@@ -208,27 +209,28 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
                        ("heli3dof.yaml", "'constants.J_eps' is not a parameter of trms_node"),
                        (str(tmp_path / "typo.yaml"), "'model.k_fv' = 'abc': expected")):
         path = wrong if "/" in wrong else str(default_config(wrong))
-        bad = _run(["rotor_compose.review_fit", str(bag), "--model", path], ros_env)
+        bad = _run(["rotor_compose.review.cli", str(bag), "--model", path], ros_env)
         assert bad.returncode == 2, bad.stderr
         assert re.fullmatch(f"bag_review: --model {re.escape(path)}: .*{why}.*\n", bad.stderr)
     # Two bags side by side: the fit figures per model, and the chatter per motor (a real
     # bag's chatter figure broke the comparison table).
-    both = _run(["rotor_compose.review_fit", str(bag), str(bag), "--model", str(out)], ros_env)
+    both = _run(["rotor_compose.review.cli", str(bag), str(bag), "--model", str(out)], ros_env)
     assert both.returncode == 0, both.stderr
     assert re.search(r"trms rms residual pitch \[rad\], calibrated.yaml +(\S+) +\1\n",
                      both.stdout), both.stdout
     assert "trms command chatter mean |dV| per sample main [V]" in both.stdout
-    printed = _run(["rotor_compose.review_fit", str(bag)], ros_env).stdout
+    printed = _run(["rotor_compose.review.cli", str(bag)], ros_env).stdout
     assert "identification run: prbs excitation of +-[0.4, 0.5] V" in printed
     assert "excitation band 0 .. 1.47 Hz (a new sign every 0.3 s)" in printed
     assert "recorded plant (trms_node parameters stored in the bag)" in printed
-    ana = _run(["rotor_compose.analysis", "trms", "--params-file", str(out), "--json"],
+    ana = _run(["rotor_compose.analysis.trms", "trms", "--params-file", str(out), "--json"],
                ros_env)
-    nom = _run(["rotor_compose.analysis", "trms", "--json"], ros_env)
+    nom = _run(["rotor_compose.analysis.trms", "trms", "--json"], ros_env)
     assert ana.returncode == nom.returncode == 0, ana.stderr
     hover, hover0 = json.loads(ana.stdout)["hover"], json.loads(nom.stdout)["hover"]
     assert hover["omega_m"] != pytest.approx(hover0["omega_m"], rel=1e-2)  # thrust x1.2
-    tsmc = _run(["rotor_compose.analysis", "trms", "--params-file", str(out), "--tsmc-config"],
+    tsmc = _run(["rotor_compose.analysis.trms", "trms", "--params-file", str(out),
+                 "--tsmc-config"],
                 ros_env)
     assert tsmc.returncode == 0, tsmc.stderr
     (tmp_path / "tsmc.yaml").write_text(tsmc.stdout, encoding="utf-8")
@@ -239,7 +241,8 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
     runs = {}
     for name, extra in (("regenerated", ["--controller-params", str(tmp_path / "tsmc.yaml")]),
                         ("stale", [])):
-        sim = _run(["rotor_compose.sim", "trms", "--params-file", str(out), "--scenario",
+        sim = _run(["rotor_compose.simulation.cli", "trms", "--params-file", str(out),
+                    "--scenario",
                     "pitch_disturbance", "--json", *extra], ros_env)
         assert sim.returncode == 0, sim.stderr
         runs[name] = json.loads(sim.stdout)

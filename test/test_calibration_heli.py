@@ -18,8 +18,8 @@ from conftest import ROOT, assert_lockstep_equals_sim, run_module
 
 from rotor_base.paramspec import build, load_ros_params, split_params
 from rotor_base.resources import default_config
-from rotor_compose import heli_loop
-from rotor_compose.calib_file import write_calibrated
+from rotor_compose.calibration.param_file import write_calibrated
+from rotor_compose.simulation import heli_loop
 from rotor_plant.heli3dof.rig import HeliRigParams, true_p
 
 # The rig the user has: p-scales and constant torques unknown to the fitter
@@ -33,7 +33,7 @@ def _run(args: list[str], env: dict[str, str], timeout: float = 600
          ) -> subprocess.CompletedProcess[str]:
     """``python -m ARGS``: ``rig`` as its own process (it starts the nodes), the offline
     tools in this process (the same code; a fresh interpreter costs seconds)."""
-    if args[0] != "rotor_compose.rig":
+    if args[0] != "rotor_compose.bringup.cli":
         return run_module(*args)
     return subprocess.run([sys.executable, "-m", *args], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout, check=False)
@@ -51,14 +51,14 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     hidden = tmp_path / "hidden.yaml"
     write_calibrated(nominal_file, hidden, "heli3dof_node", HIDDEN, {}, ["hidden plant"])
     bag = tmp_path / "heli_ident.mcap"
-    rig = _run(["rotor_compose.rig", "heli3dof", "--scenario", "identification",
+    rig = _run(["rotor_compose.bringup.cli", "heli3dof", "--scenario", "identification",
                 "--duration", "20", "--mode", "lockstep", "--params-file", str(hidden),
                 "--bag", str(bag)], ros_env)
     assert rig.returncode == 0, rig.stderr
     assert bag.exists(), rig.stderr
 
     out, report = tmp_path / "calibrated.yaml", tmp_path / "report"
-    cal = _run(["rotor_compose.calibrate", "heli3dof", str(bag), "--out", str(out),
+    cal = _run(["rotor_compose.calibration.cli", "heli3dof", str(bag), "--out", str(out),
                 "--report", str(report), "--json"], ros_env)
     assert cal.returncode == 0, cal.stderr
     # The report says which bag (content hash), which version, which model.
@@ -75,7 +75,7 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     # bag_review: the excitation the controller's stored parameters describe, and the fit
     # of three models (the recorded plant, the nominal file, the calibrated file).
     plot = tmp_path / "review.png"
-    review = _run(["rotor_compose.review_fit", str(bag), "--model", str(nominal_file),
+    review = _run(["rotor_compose.review.cli", str(bag), "--model", str(nominal_file),
                    "--model", str(out), "--json", "--plot", str(plot)], ros_env)
     assert review.returncode == 0, review.stderr
     heli = json.loads(review.stdout)["rigs"]["heli3dof"]
@@ -92,15 +92,15 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     np.testing.assert_allclose(rms["calibrated.yaml"],
                                [b for _, b in summary["prediction_rms"].values()], rtol=0.05)
     assert plot.stat().st_size > 50_000
-    text = _run(["rotor_compose.review_fit", str(bag), "--model", str(out)], ros_env).stdout
+    text = _run(["rotor_compose.review.cli", str(bag), "--model", str(out)], ros_env).stdout
     assert "excitation band 0 .. 2.2 Hz (a new sign every 0.2 s)" in text
     assert "calibrated.yaml (" in text
     assert "rms residual:" in text
 
     # rotor_analysis: the file's model is the fitted one (close to the hidden plant's).
-    ana = _run(["rotor_compose.analysis", "heli3dof", "--params-file", str(out), "--json"],
+    ana = _run(["rotor_compose.analysis.trms", "heli3dof", "--params-file", str(out), "--json"],
                ros_env)
-    nom = _run(["rotor_compose.analysis", "heli3dof", "--json"], ros_env)
+    nom = _run(["rotor_compose.analysis.trms", "heli3dof", "--json"], ros_env)
     assert ana.returncode == nom.returncode == 0, ana.stderr
     fitted, nominal = json.loads(ana.stdout), json.loads(nom.stdout)
     p_hidden = true_p(build(HeliRigParams, split_params(
@@ -118,7 +118,7 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     # The controller's and the identifier's files regenerate from it.
     mfc, rls = tmp_path / "mfc.yaml", tmp_path / "rls.yaml"
     for option, path in (("--mfc-config", mfc), ("--rls-config", rls)):
-        gen = _run(["rotor_compose.analysis", "heli3dof", "--params-file", str(out), option],
+        gen = _run(["rotor_compose.analysis.trms", "heli3dof", "--params-file", str(out), option],
                    ros_env)
         assert gen.returncode == 0, gen.stderr
         assert f"from {out}" in gen.stdout.splitlines()[1]
@@ -130,7 +130,7 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     assert_lockstep_equals_sim(ros_env, tmp_path, [
         "heli3dof", "--params-file", str(out), "--controller-params", str(mfc),
         "--duration", "4"], (2000, len(heli_loop.COLUMNS)))
-    sim = _run(["rotor_compose.sim", "heli3dof", "--params-file", str(out),
+    sim = _run(["rotor_compose.simulation.cli", "heli3dof", "--params-file", str(out),
                 "--controller-params", str(mfc), "--identifier-params", str(rls),
                 "--adaptation", "integral", "--duration", "20", "--json"], ros_env)
     assert sim.returncode == 0, sim.stderr

@@ -20,8 +20,8 @@ from rotor_base.estimators import (
 from rotor_base.metrics import chatter_summary, holding_windows
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.powers import signed_power_k
-from rotor_compose import heli_loop, trms_loop
-from rotor_compose.scenarios import load_scenarios, pick
+from rotor_base.scenarios import load_scenarios, pick
+from rotor_compose.simulation import heli_loop, trms_loop
 from rotor_control.mfc.controller import MfcController, MfcParams
 from rotor_control.tsmc.controller import TsmcController, TsmcParams
 from rotor_control.tsmc.design import finite_time_input, signed_power

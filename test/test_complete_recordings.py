@@ -21,12 +21,12 @@ from sensor_msgs.msg import JointState
 from rotor_bag.review import main as review_main
 from rotor_bag.writer import BagWriter, QosDescription
 
-# rig's exit code for a bag that lacks samples (rotor_compose.rig.EXIT_INCOMPLETE_BAG).
+# rig's exit code for a bag that lacks samples (rotor_compose.bringup.cli.EXIT_INCOMPLETE_BAG).
 EXIT_INCOMPLETE_BAG = 3
 
 
 def recording_gaps(*args, **kwargs) -> list[str]:
-    from rotor_compose.recording_check import recording_gaps as gaps
+    from rotor_compose.bringup.recording_check import recording_gaps as gaps
 
     return gaps(*args, **kwargs)
 
@@ -69,7 +69,7 @@ def _plant(n: int, t0: int = 0, sent: int | None = None) -> dict[str, str]:
 
 
 def test_a_complete_bag_has_no_gaps(tmp_path) -> None:
-    from rotor_compose import rig
+    from rotor_compose.bringup import cli as rig
 
     assert rig.EXIT_INCOMPLETE_BAG == EXIT_INCOMPLETE_BAG
     assert recording_gaps(_bag(tmp_path / "b", range(500)), _plant(500), "/trms",
@@ -149,7 +149,7 @@ def _frozen_run(ros_env, ros_node, tmp_path: Path, freeze: float, *rig_args: str
 
     ticks: list[Clock] = []
     ros_node.create_subscription(Clock, "/clock", ticks.append, BEST_EFFORT)
-    rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
+    rig = subprocess.Popen([sys.executable, "-m", "rotor_compose.bringup.cli", "trms", "--mode",
                             "lockstep", "--duration", "8", "--bag", str(tmp_path / "bag"),
                             *rig_args], env=ros_env, cwd=ROOT, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)

@@ -17,7 +17,7 @@ import pytest
 from conftest import CONFIG, ROOT
 from numpy.testing import assert_allclose
 
-from rotor_compose.conformance import (
+from rotor_driver.conformance import (
     RIG_SPECS,
     FirstSamples,
     SensorMsg,
@@ -96,7 +96,7 @@ def test_a_back_end_slow_to_start_is_waited_for_past_the_first_samples(arrivals,
 
 def contract_check(ros_env, rig: str, backend: list[str], *extra: str) -> dict[str, dict]:
     """Run ``contract_check RIG --launch BACKEND --json``; the results by check name."""
-    res = subprocess.run([sys.executable, "-m", "rotor_compose.contract_check_node", rig,
+    res = subprocess.run([sys.executable, "-m", "rotor_driver.contract_check_node", rig,
                           "--launch", shlex.join(backend), "--json", *extra], env=ros_env,
                          cwd=ROOT, capture_output=True, text=True, timeout=240, check=False)
     assert res.returncode in (0, 1), res.stderr
@@ -143,7 +143,7 @@ def test_bag_replay_passes_the_sensor_half(rig, ros_env, recorded_runs) -> None:
 def test_the_udp_example_driver_and_its_firmware_pass_the_whole_check(ros_env) -> None:
     """The example over a real I/O boundary (docs/drivers.md): one command starts the
     firmware and the driver; SIGINT stops both, exit code 0."""
-    pair = [sys.executable, "-m", "rotor_compose.udp_pair", "--ros-args", "-p",
+    pair = [sys.executable, "-m", "rotor_compose.bringup.udp_pair", "--ros-args", "-p",
             "connect_timeout:=150.0"]
     # Two processes to start on a possibly loaded machine: a longer first-sample wait.
     results = contract_check(ros_env, "trms", pair, "--wait", "150")

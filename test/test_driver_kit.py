@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_base.staleness import SampleAgeParams, is_stale, sample_age
-from rotor_plant.driver_kit import CommandGuard, Watchdog
+from rotor_driver.kit import CommandGuard, Watchdog
 
 KIT_DRIVER = ROOT / "test" / "kit_driver.py"
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

@@ -8,9 +8,9 @@ import pytest
 import yaml
 from conftest import ROOT
 
-from rotor_compose.analysis import load_trms_params
-from rotor_compose.any_controller import simulate
-from rotor_compose.lqr_design import design_lqr, lqr_config
+from rotor_compose.analysis.lqr_design import design_lqr, lqr_config
+from rotor_compose.analysis.trms import load_trms_params
+from rotor_compose.simulation.any_controller import simulate
 from rotor_plant.trms.dc_motor import motor_torque
 from rotor_plant.trms.linear_volts import linearize_volts
 from rotor_plant.trms.model import TrmsModel, dynamics
@@ -78,8 +78,8 @@ def test_the_example_lqr_regulates_every_standard_scenario(scenario) -> None:
 
 
 def _heli_fresh() -> str:
-    from rotor_compose.heli_analysis import heli_analysis, load_heli_params
-    from rotor_compose.lqr_design import heli_lqr_config
+    from rotor_compose.analysis.heli import heli_analysis, load_heli_params
+    from rotor_compose.analysis.lqr_design import heli_lqr_config
 
     heli, rate = load_heli_params(ROOT / "config" / "heli3dof.yaml")
     r = heli_analysis(heli, rate)
@@ -87,8 +87,8 @@ def _heli_fresh() -> str:
 
 
 def test_the_helicopter_lqr_design_is_stable_and_its_file_has_not_drifted() -> None:
-    from rotor_compose.heli_analysis import heli_analysis, load_heli_params
-    from rotor_compose.lqr_design import design_heli_lqr
+    from rotor_compose.analysis.heli import heli_analysis, load_heli_params
+    from rotor_compose.analysis.lqr_design import design_heli_lqr
 
     heli, rate = load_heli_params(ROOT / "config" / "heli3dof.yaml")
     r = heli_analysis(heli, rate)

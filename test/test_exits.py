@@ -53,7 +53,7 @@ def test_udp_driver_firmware_and_controller_stop_cleanly_while_running(sig, proc
     for _ in range(rounds):
         firmware, port = start_firmware(procs, "-p", "initial.at_rest:=false", "-p",
                                         "initial.rotors_at_hover:=true")
-        driver = procs.node("rotor_plant.udp_driver_node", "-p", f"port:={port}", "-p",
+        driver = procs.node("rotor_plant.trms.udp.driver_node", "-p", f"port:={port}", "-p",
                             "connect_timeout:=150.0", params_file=CONFIG / "trms_udp.yaml")
         ctrl = procs.node("rotor_control.tsmc.node", "-p", "pitch_offset:=0.0",
                           params_file=CONFIG / "tsmc.yaml")

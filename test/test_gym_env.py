@@ -10,8 +10,8 @@ from numpy.testing import assert_array_equal
 
 from rotor_base.errors import ConfigError
 from rotor_base.policy import observation, policy_controller
-from rotor_compose.any_controller import simulate
-from rotor_compose.gym_env import TrmsEnv
+from rotor_compose.simulation.any_controller import simulate
+from rotor_compose.simulation.gym_env import TrmsEnv
 
 HOVER = np.array([1.3591, 0.6202])          # rotor_analysis trms: hover voltages [V]
 

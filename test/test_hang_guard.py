@@ -1,4 +1,4 @@
-"""The bound on a supervisor's steps (rotor_compose.hang_guard): a step that outlives its
+"""The bound on a supervisor's steps (rotor_base.hang_guard): a step that outlives its
 bound ends the supervisor with EXIT_HUNG, its processes stopped and every thread's
 traceback written; a supervisor that keeps arming is left alone."""
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from rotor_compose.hang_guard import BACKSTOP_S, EXIT_HUNG, HangGuard
+from rotor_base.hang_guard import BACKSTOP_S, EXIT_HUNG, HangGuard
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +50,7 @@ def test_disarmed_guard_does_not_trip(tmp_path: Path) -> None:
 
 SUPERVISOR = textwrap.dedent("""
     import ctypes, subprocess, sys, time
-    from rotor_compose.hang_guard import HangGuard
+    from rotor_base.hang_guard import HangGuard
     # Its output not on the supervisor's pipes: the test reads those to their end.
     child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(600)"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -124,8 +124,8 @@ IGNORES = textwrap.dedent("""
 def test_a_node_that_does_not_stop_when_asked_says_where_it_was(how: str, code: int) -> None:
     """processes.stop: SIGINT, then SIGABRT (a Python node with faulthandler on, as
     graph_env sets it, writes every thread's traceback), then SIGKILL."""
-    from rotor_compose.graph_run import graph_env
-    from rotor_compose.processes import stop
+    from rotor_base.processes import stop
+    from rotor_compose.bringup.graph_run import graph_env
 
     proc = subprocess.Popen([sys.executable, "-c", IGNORES, how], env=graph_env(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from rotor_compose.graph_run import LOCKSTEP_PATIENCE
+from rotor_compose.bringup.graph_run import LOCKSTEP_PATIENCE
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -76,7 +76,7 @@ def test_identifier_estimates_change_the_law_while_it_runs(ros_env, tmp_path) ->
     # Updates every T = 10 ms once the windows (2 s) hold valid samples.
     assert s["controller_model_updates"] > 1000
     assert s["final_p"]["p11"] < -0.05                 # the elevation torque was found
-    fixed = _run(["rotor_compose.sim", *args, "--json"], ros_env)
+    fixed = _run(["rotor_compose.simulation.cli", *args, "--json"], ros_env)
     assert fixed.returncode == 0, fixed.stderr
     none = json.loads(fixed.stdout)
     assert s["rms_error"]["travel"] < 0.7 * none["rms_error"]["travel"]

@@ -2,10 +2,10 @@
 
 Rule (docs/architecture.md):
 
-- rank 0 ``rotor_base`` (foundation), 1 ``rotor_ros`` (ROS helpers), 2 ``rotor_plant``,
-  ``rotor_control``, ``rotor_ident``, ``rotor_bag`` (peers: none imports another),
-  3 ``rotor_compose`` (composition). A module imports only packages of a lower rank, and
-  its own package.
+- rank 0 ``rotor_base`` (foundation), 1 ``rotor_ros`` (ROS helpers), 2 ``rotor_driver``
+  (the driver kit), 3 ``rotor_plant``, ``rotor_control``, ``rotor_ident``, ``rotor_bag``
+  (peers: none imports another), 4 ``rotor_compose`` (composition). A module imports only
+  packages of a lower rank, and its own package.
 - Inside ``rotor_plant`` the rig homes (``trms``, ``heli3dof``) do not import each other;
   inside ``rotor_control`` the law homes (``tsmc``, ``mfc``) do not either.
 - rclpy and ROS message packages are imported only in ``rotor_ros`` and in modules with
@@ -22,8 +22,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-RANK = {"rotor_base": 0, "rotor_ros": 1, "rotor_plant": 2, "rotor_control": 2,
-        "rotor_ident": 2, "rotor_bag": 2, "rotor_compose": 3}
+RANK = {"rotor_base": 0, "rotor_ros": 1, "rotor_driver": 2, "rotor_plant": 3,
+        "rotor_control": 3, "rotor_ident": 3, "rotor_bag": 3, "rotor_compose": 4}
 HOMES = {"rotor_plant": {"trms", "heli3dof"}, "rotor_control": {"tsmc", "mfc"}}
 ROS = ("rclpy", "rosidl_runtime_py", "rosidl_parser", "rmw", "rcl_interfaces", "std_msgs",
        "sensor_msgs", "diagnostic_msgs", "builtin_interfaces", "rosgraph_msgs", "std_srvs",
@@ -82,7 +82,7 @@ def test_the_tree_has_every_layer() -> None:
     assert {"rotor_base.contract", "rotor_ros.runner", "rotor_plant.trms.rig",
             "rotor_plant.heli3dof.rig", "rotor_control.tsmc.controller",
             "rotor_control.mfc.controller", "rotor_ident.identifier",
-            "rotor_bag.recorder_node", "rotor_compose.rig"} <= names
+            "rotor_bag.recorder_node", "rotor_compose.bringup.cli"} <= names
 
 
 def upward_imports(module: str, path: Path) -> list[str]:
@@ -116,10 +116,10 @@ def test_the_layer_check_sees_an_upward_import(tmp_path: Path) -> None:
     f = tmp_path / "m.py"
     f.write_text("from rotor_compose import rig\nimport rotor_plant.heli3dof.model\n")
     assert upward_imports("rotor_base.m", f) == [
-        "rotor_compose (rank 3 from rank 0)", "rotor_compose.rig (rank 3 from rank 0)",
-        "rotor_plant.heli3dof.model (rank 2 from rank 0)"]
+        "rotor_compose (rank 4 from rank 0)", "rotor_compose.rig (rank 4 from rank 0)",
+        "rotor_plant.heli3dof.model (rank 3 from rank 0)"]
     assert upward_imports("rotor_plant.trms.m", f) == [
-        "rotor_compose (rank 3 from rank 2)", "rotor_compose.rig (rank 3 from rank 2)",
+        "rotor_compose (rank 4 from rank 3)", "rotor_compose.rig (rank 4 from rank 3)",
         "rotor_plant.heli3dof.model (another home in rotor_plant)"]
 
 

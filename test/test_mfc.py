@@ -234,7 +234,7 @@ def test_square_wave_parameters_are_validated() -> None:
                                               ("--rls-config", "rls.yaml")])
 def test_generated_configs_have_not_drifted(option: str, node: str) -> None:
     """config/mfc.yaml and config/rls.yaml are generated from config/heli3dof.yaml."""
-    from rotor_compose.heli_analysis import (
+    from rotor_compose.analysis.heli import (
         heli_analysis,
         load_heli_params,
         mfc_config,

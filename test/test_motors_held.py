@@ -12,8 +12,8 @@ from conftest import CONFIG
 
 from rotor_base.motors_held import MotorsHeld
 from rotor_base.paramspec import load_ros_params
-from rotor_compose import heli_loop, trms_loop
-from rotor_compose.sim import scenario_for
+from rotor_compose.simulation import heli_loop, trms_loop
+from rotor_compose.simulation.cli import scenario_for
 
 
 class Law:

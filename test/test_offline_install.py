@@ -156,7 +156,7 @@ def test_the_paper_plots_from_existing_bags_without_ros(offline_venv, recorded_r
     out = tmp_path / "paper"
     shutil.copytree(recorded_runs("trms").bag, out / "bags" / "trms_pitch")
     shutil.copytree(recorded_runs("heli3dof").bag, out / "bags" / "heli_integral_disturbance")
-    res = _run(offline_venv / "python", "-m", "rotor_compose.paper", "--reuse", "--out",
+    res = _run(offline_venv / "python", "-m", "rotor_compose.review.paper", "--reuse", "--out",
                str(out), "--only", "trms_pitch", "--only", "heli_integral_disturbance",
                cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]

@@ -206,7 +206,8 @@ def test_rig_bag_loses_nothing_and_review_reports_the_rigs_figures(recorded_runs
         assert reader.message_count == r["messages"]
     # One run, one set of figures: what rig saw live, what the bag holds, what the
     # closed loop without ROS computes (lock-step is deterministic).
-    sim = run_module("rotor_compose.sim", "trms", "--duration", "8", "--seed", "4", "--json")
+    sim = run_module("rotor_compose.simulation.cli", "trms", "--duration", "8", "--seed", "4",
+                     "--json")
     assert sim.returncode == 0, sim.stderr
     offline = json.loads(sim.stdout)
     for key in ("rms_error", "peak_error", "final_error"):

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from conftest import RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
 
-from rotor_compose import review_fit, rig
-from rotor_compose.any_controller import HELI_COLUMNS, TRMS_COLUMNS, simulate
-from rotor_compose.rig_user import controller_command
+from rotor_compose.bringup import cli as rig
+from rotor_compose.bringup.rig_user import controller_command
+from rotor_compose.review import cli as review_fit
+from rotor_compose.simulation.any_controller import HELI_COLUMNS, TRMS_COLUMNS, simulate
 
 TEST = Path(__file__).resolve().parent
 PLAIN = f"{sys.executable} {TEST / 'plain_controller.py'}"
@@ -25,7 +26,7 @@ def _rig(ros_env: dict[str, str], tmp_path: Path, *args: str, rig: str = "trms"
          ) -> tuple[int, dict, str]:
     """``rig RIG ARGS --json --csv`` as a user runs it; exit code, JSON, stderr."""
     env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(TEST), str(ROOT)])}
-    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", rig, *args, "--json",
+    out = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli", rig, *args, "--json",
                           "--csv", str(tmp_path / "rig.csv"), "--log",
                           str(tmp_path / "nodes.log")],
                          env=env, cwd=ROOT, capture_output=True, text=True,
@@ -259,7 +260,7 @@ def test_a_controller_that_fails_at_its_start_gives_up_the_run_before_the_plant(
     """The plant is not started for a controller that died while the graph was matched;
     without --log rig shows the nodes' last lines, so the node's own words are not lost."""
     node = f"{sys.executable} -c \"import sys; print('my node refuses'); sys.exit(3)\""
-    out = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", "--mode",
+    out = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli", "trms", "--mode",
                           "lockstep", "--controller", node, "--json"],
                          env=ros_env, cwd=ROOT, capture_output=True, text=True,
                          timeout=RIG_RUN_GUARD, check=False)

@@ -12,8 +12,8 @@ from scipy.integrate import solve_ivp
 
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params
-from rotor_compose.heli_loop import run_closed_loop, setup_run, summarize
-from rotor_compose.scenarios import load_scenarios
+from rotor_base.scenarios import load_scenarios
+from rotor_compose.simulation.heli_loop import run_closed_loop, setup_run, summarize
 from rotor_ident.identifier import HeliIdentifier, IdentParams
 from rotor_ident.regressors import IntegralWindows
 from rotor_ident.rls import Rls

@@ -14,9 +14,10 @@ import pytest
 from conftest import CONFIG, RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
 
 from rotor_base.paramspec import load_ros_params
-from rotor_compose import rig, trms_loop
-from rotor_compose.any_controller import simulate
-from rotor_compose.sim import scenario_for
+from rotor_compose.bringup import cli as rig
+from rotor_compose.simulation import trms_loop
+from rotor_compose.simulation.any_controller import simulate
+from rotor_compose.simulation.cli import scenario_for
 
 LQR = "examples.trms_lqr:TrmsLqr"
 
@@ -41,7 +42,7 @@ def test_the_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros_env, tmp_p
 
     out = tmp_path / "card"
     env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(ROOT / "test"), str(ROOT)])}
-    run = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "trms", "--scorecard",
+    run = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli", "trms", "--scorecard",
                           "--controller", LQR, "--scenarios", "start_offset", "--duration",
                           "1", "--out", str(out), "--json"],
                          env=env, cwd=ROOT, capture_output=True, text=True,
@@ -105,7 +106,7 @@ def test_the_helicopter_scorecard_rows_are_the_offline_runs_of_the_same_laws(ros
 
     out = tmp_path / "card"
     env = {**ros_env, "PYTHONPATH": os.pathsep.join([str(ROOT / "test"), str(ROOT)])}
-    run = subprocess.run([sys.executable, "-m", "rotor_compose.rig", "heli3dof",
+    run = subprocess.run([sys.executable, "-m", "rotor_compose.bringup.cli", "heli3dof",
                           "--scorecard", "--controller", "examples.heli_lqr:HeliLqr",
                           "--scenarios", "nominal", "--duration", "1", "--out", str(out),
                           "--json"], env=env, cwd=ROOT, capture_output=True, text=True,

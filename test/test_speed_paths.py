@@ -14,9 +14,9 @@ from conftest import CONFIG
 from rotor_base.errors import ConfigError
 from rotor_base.jit import JIT
 from rotor_base.paramspec import load_ros_params
-from rotor_compose import montecarlo as mc
-from rotor_compose.scenarios import Scenario, load_scenarios, pick
-from rotor_compose.trms_loop import run_closed_loop, setup_run
+from rotor_base.scenarios import Scenario, load_scenarios, pick
+from rotor_compose.simulation import montecarlo as mc
+from rotor_compose.simulation.trms_loop import run_closed_loop, setup_run
 
 PLANT = load_ros_params(CONFIG / "trms.yaml", "trms_node")
 TSMC = load_ros_params(CONFIG / "tsmc.yaml", "tsmc_node")
@@ -68,8 +68,8 @@ def test_runs_the_compiled_loop_cannot_cover_take_the_reference_path(scenario, o
 
 
 def test_compiled_helicopter_loop_refuses_the_excitation_and_auto_takes_the_reference() -> None:
-    from rotor_compose.heli_loop import run_closed_loop as heli_run
-    from rotor_compose.heli_loop import setup_run as heli_setup
+    from rotor_compose.simulation.heli_loop import run_closed_loop as heli_run
+    from rotor_compose.simulation.heli_loop import setup_run as heli_setup
 
     setup = heli_setup(load_ros_params(CONFIG / "heli3dof.yaml", "heli3dof_node"),
                        load_ros_params(CONFIG / "mfc.yaml", "mfc_node"),
@@ -131,8 +131,8 @@ def test_process_pool_and_dask_give_the_results_of_the_serial_runner() -> None:
                                         "integral_disturbance"])
 def test_compiled_helicopter_loop_is_bit_identical_to_the_reference_path(adaptation,
                                                                          controller) -> None:
-    from rotor_compose.heli_loop import run_closed_loop as heli_run
-    from rotor_compose.heli_loop import setup_run as heli_setup
+    from rotor_compose.simulation.heli_loop import run_closed_loop as heli_run
+    from rotor_compose.simulation.heli_loop import setup_run as heli_setup
 
     sc = pick(load_scenarios(CONFIG / "heli3dof_scenarios.yaml"), "paper_comparison", 6.0)
     setup = heli_setup(load_ros_params(CONFIG / "heli3dof.yaml", "heli3dof_node"),

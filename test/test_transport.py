@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from conftest import CONFIG
 
-from rotor_compose.graph_run import graph_env
+from rotor_compose.bringup.graph_run import graph_env
 
 LOCALHOST_PROFILE = str(CONFIG / "fastdds_localhost.xml")
 

@@ -14,9 +14,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_base.paramspec import load_ros_params
-from rotor_compose.analysis import load_trms_params, trms_analysis
-from rotor_compose.scenarios import load_scenarios
-from rotor_compose.trms_loop import run_closed_loop, setup_run, summarize
+from rotor_base.scenarios import load_scenarios
+from rotor_compose.analysis.trms import load_trms_params, trms_analysis
+from rotor_compose.simulation.trms_loop import run_closed_loop, setup_run, summarize
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 

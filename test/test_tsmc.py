@@ -170,7 +170,7 @@ def test_design_refuses_bad_shapes() -> None:
 
 def test_controller_config_matches_plant_model() -> None:
     """config/tsmc.yaml is generated from config/trms.yaml: they must not drift apart."""
-    from rotor_compose.analysis import load_trms_params, trms_analysis
+    from rotor_compose.analysis.trms import load_trms_params, trms_analysis
 
     result = trms_analysis(load_trms_params("config/trms.yaml"))
     p = build(TsmcParams, load_ros_params("config/tsmc.yaml", "tsmc_node"))
@@ -183,7 +183,7 @@ def test_controller_config_matches_plant_model() -> None:
 @pytest.mark.parametrize(("paper", "name"), [(False, "tsmc.yaml"), (True, "tsmc_paper.yaml")])
 def test_generated_tsmc_configs_have_not_drifted(paper: bool, name: str) -> None:
     """The engineered and the paper's config are exactly what rotor_analysis writes."""
-    from rotor_compose.analysis import load_trms_params, trms_analysis, tsmc_config
+    from rotor_compose.analysis.trms import load_trms_params, trms_analysis, tsmc_config
 
     params = load_trms_params("config/trms.yaml")
     text = tsmc_config(params, trms_analysis(params), paper)

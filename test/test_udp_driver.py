@@ -27,13 +27,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from test_driver_kit import QOS, Diag, _log
 
-from rotor_base.errors import FrameError
-from rotor_compose.udp_pair import free_port
-from rotor_plant import udp_frames as uf
+from rotor_compose.bringup.udp_pair import free_port
+from rotor_plant.trms.udp import frames as uf
+from rotor_plant.trms.udp.errors import FrameError
 
 TS = 0.002
 Q = 2 * math.pi / 4096
-FIRMWARE = "rotor_plant.udp_firmware"
+FIRMWARE = "rotor_plant.trms.udp.firmware"
 
 
 # ------------------------------------------------------------------ frames, no ROS
@@ -140,7 +140,7 @@ TRMS_INFO = uf.Info(TS, 2, 2, ((-2.5, 2.5), (-2.5, 2.5)))
 
 
 def _link(port: int):
-    from rotor_plant.udp_link import UdpLink
+    from rotor_plant.trms.udp.link import UdpLink
     return UdpLink("127.0.0.1", port, ((-2.5, 2.5), (-2.5, 2.5)), TS, 0.3, 2.0)
 
 
@@ -150,7 +150,7 @@ def _link(port: int):
     (uf.Info(TS, 2, 2, ((-10.0, 10.0), (-2.5, 2.5))), r"limits \(\(-10.0, 10.0\)"),
 ])
 def test_the_driver_refuses_a_firmware_of_another_rig(info, match) -> None:
-    from rotor_base.errors import LinkError
+    from rotor_plant.trms.udp.errors import LinkError
     fw = LyingFirmware(info, [])
     try:
         with pytest.raises(LinkError, match=match):
@@ -173,7 +173,7 @@ def _read_forever(link) -> None:
     ([], "dead: no valid sample frame for 0.3"),
 ])
 def test_the_link_raises_naming_what_the_firmware_did(frames, match) -> None:
-    from rotor_base.errors import LinkError
+    from rotor_plant.trms.udp.errors import LinkError
     fw = LyingFirmware(TRMS_INFO, frames)
     link = _link(fw.port)
     try:
@@ -354,7 +354,7 @@ def relay_factory():
 
 def _driver(procs, port: int, *ros: str):
     # A loaded machine may take long to start the firmware (imports, compiled kernels).
-    return procs.node("rotor_plant.udp_driver_node", "-p", f"port:={port}", "-p",
+    return procs.node("rotor_plant.trms.udp.driver_node", "-p", f"port:={port}", "-p",
                       "connect_timeout:=150.0", *ros,
                       params_file=CONFIG / "trms_udp.yaml")
 
@@ -521,8 +521,8 @@ def test_the_tsmc_loop_closes_and_settles_through_the_driver(procs, ros_env) -> 
     """The benchmark's run, with a generous bound (benchmarks/udp_driver.py measures)."""
     import argparse
 
-    from rotor_compose.graph_run import NodeProc, ros_value, run_graph
-    from rotor_compose.rig import trms_graph
+    from rotor_compose.bringup.cli import trms_graph
+    from rotor_compose.bringup.graph_run import NodeProc, ros_value, run_graph
 
     graph, summarize, _ = trms_graph(argparse.Namespace(
         scenario="pitch_disturbance", duration=None, seed=0, params_file=None,
@@ -533,7 +533,7 @@ def test_the_tsmc_loop_closes_and_settles_through_the_driver(procs, ros_env) -> 
     fw, port = start_firmware(procs, *fw_args)
     # Up before the run's clock starts (rig allows the graph 30 s beyond the run).
     FakeDriver(port).connect(180)
-    graph.plant = NodeProc("rotor_plant.udp_driver_node", CONFIG / "trms_udp.yaml",
+    graph.plant = NodeProc("rotor_plant.trms.udp.driver_node", CONFIG / "trms_udp.yaml",
                            {"port": port})
     rows, info = run_graph(graph, "realtime", ros_env)
     s = summarize(rows)
@@ -561,7 +561,7 @@ def test_a_firmware_that_cannot_start_is_reported_not_waited_for(procs, tmp_path
     --port-file): a firmware that exits first is an error naming its exit code at once,
     not a driver waiting 150 s for HELLO answers (seen when a port picked free beforehand
     was taken by another process before the firmware bound it)."""
-    from rotor_compose.udp_pair import FirmwareStartError, bound_port
+    from rotor_compose.bringup.udp_pair import FirmwareStartError, bound_port
 
     fw = procs.run([sys.executable, "-m", FIRMWARE, "--port", "0", "--port-file",
                     str(tmp_path / "port"), "-p", "model.J_mr:=-1.0"])

@@ -13,7 +13,7 @@ import time
 from conftest import start_firmware
 from test_udp_driver import FakeDriver
 
-from rotor_plant import udp_frames as uf
+from rotor_plant.trms.udp import frames as uf
 
 TS = 0.002
 FULL = (2.5, -2.5)

@@ -1,7 +1,7 @@
 """The TSMC law's arithmetic as flat-argument kernels (compiled by numba when present).
 
 :func:`rotor_control.tsmc.design.tsmc_input` and the compiled closed loop
-(:mod:`rotor_compose.trms_compiled`) both call these, so they compute the same
+(:mod:`rotor_compose.simulation.trms_compiled`) both call these, so they compute the same
 numbers. The 2x2 solve of ``v = (CA^2B)^-1 (v_ft - CA^3 z)`` is written out
 (Cramer's rule): exact to rounding for a well-conditioned 2x2, and the same
 in compiled and plain code.

@@ -1,7 +1,7 @@
 """The helicopter rig's arithmetic as flat-argument kernels (compiled by numba when present).
 
 :class:`rotor_plant.heli3dof.rig.HeliRig` and the compiled closed loop
-(:mod:`rotor_compose.heli_compiled`) both call these. ``p``: shape (13,), p1..p13;
+(:mod:`rotor_compose.simulation.heli_compiled`) both call these. ``p``: shape (13,), p1..p13;
 ``pe``, ``pp``, ``pt``: torque pulses ``(start, duration, torque)`` on
 elevation, pitch, travel; ``inertia``: ``(J_eps, J_theta, J_phi)``; ``lim``:
 ``(elevation_min, elevation_max, pitch_min, pitch_max)``.

@@ -15,7 +15,7 @@ import sys
 from collections.abc import Sequence
 
 from rotor_base import contract
-from rotor_plant.driver_kit import Sample
+from rotor_driver.kit import Sample
 from rotor_plant.heli3dof.rig import HeliReading, HeliRig, HeliRigParams
 from rotor_plant.plant_node import PlantNode
 from rotor_ros.runner import run_node

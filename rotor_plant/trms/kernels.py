@@ -2,7 +2,7 @@
 
 One implementation serves both paths: :class:`rotor_plant.trms.rig.TrmsRig`
 (the plant node, ``rotor_sim``'s reference path) calls these kernels step by
-step, and the compiled closed loop (:mod:`rotor_compose.trms_compiled`) calls them
+step, and the compiled closed loop (:mod:`rotor_compose.simulation.trms_compiled`) calls them
 in one compiled loop. Arguments are floats and float64 arrays only:
 
 ``k`` (:func:`pack_model`), the model's coefficients; ``mot``, shape (8,):

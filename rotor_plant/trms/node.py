@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from rotor_base import contract
-from rotor_plant.driver_kit import Sample
+from rotor_driver.kit import Sample
 from rotor_plant.plant_node import PlantNode
 from rotor_plant.trms.rig import TrmsReading, TrmsRig, TrmsRigParams
 from rotor_ros.runner import run_node

@@ -1,0 +1,196 @@
+"""``rotor_calibrate``: fit the emulator's plant model to a rig's recorded runs.
+
+    rotor_calibrate trms BAG [BAG ...] --out FILE [--report DIR] [--params-file NOMINAL]
+    rotor_calibrate heli3dof BAG [BAG ...] --out FILE [--report DIR]
+
+Reads only what a real rig's bag has (encoders, tachometers, the motor
+voltages sent, the recorder's provenance), fits the project's own model
+(grey box) with scipy's least squares, and writes a plant parameter file in
+the layout of the nominal one (fitted values replaced, the rest kept) plus a
+report: fitted values with 95 % intervals, what the data cannot tell apart,
+measured against predicted signals (docs/calibration.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotor_bag.metadata import project_version
+from rotor_base.errors import ConfigError, ModelError
+from rotor_base.paramspec import load_ros_params
+from rotor_base.resources import default_config
+from rotor_compose.calibration.data import CalibrationDataError, file_digest, load_record
+from rotor_compose.calibration.fit import FitResult
+from rotor_compose.calibration.param_file import write_calibrated
+from rotor_compose.calibration.report import plot_fit, report_text, rms_table, write_json
+
+NODE = {"trms": "trms_node", "heli3dof": "heli3dof_node"}
+
+
+def calibrate_trms(bags: Sequence[str], nominal_file: str, options: Any
+                   ) -> tuple[FitResult, dict[str, Any], dict[str, str], dict[str, Any]]:
+    """Fit the TRMS; return the fit, values to write, their notes and the report's parts."""
+    from rotor_compose.calibration.trms import CHANNELS, STRUCTURAL, TrmsCalibration
+
+    records = [load_record(b, "trms") for b in bags]
+    cal = TrmsCalibration(records, load_ros_params(nominal_file, NODE["trms"]), options)
+    result = cal.fit()
+    nominal_pred = cal.predict(cal.nominal_values())
+    fitted_pred = cal.predict(result.value)
+    masks = [run["mask"] for run in cal.runs]
+    ys = [run["y"] for run in cal.runs]
+    units = ("rad", "rad", "rad/s", "rad/s")
+    names = [r.path.name for r in records]
+    values = {n: float(v) for n, v in zip(result.names, result.value, strict=True)}
+    notes = {n: f"fitted from {', '.join(names)} (95 %: {lo:.4g} .. {hi:.4g}; nominal {a:.4g})"
+             for n, a, lo, hi in zip(result.names, result.nominal, result.low, result.high,
+                                     strict=True)}
+    parts = {"records": records, "structural": STRUCTURAL,
+             "model": "rotor_plant.trms.model (Lagrangian model (1) of Ekbote et al., DC "
+                      "motors rotor_plant.trms.dc_motor, RK4 as the rig), simulation error "
+                      f"over {options.segment:g} s segments",
+             "rms": rms_table(CHANNELS, units, [y[m] for y, m in zip(ys, masks, strict=True)],
+                              [p[m] for p, m in zip(nominal_pred, masks, strict=True)],
+                              [p[m] for p, m in zip(fitted_pred, masks, strict=True)]),
+             "plot": (CHANNELS, units, records[0].y, _masked(nominal_pred[0], masks[0]),
+                      _masked(fitted_pred[0], masks[0]), cal.runs[0]["seg"][:, 0])}
+    return result, values, notes, parts
+
+
+def _masked(pred: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    out = np.array(pred, dtype=float)
+    out[~mask] = np.nan
+    return out
+
+
+def _options(args: argparse.Namespace) -> Any:
+    if args.rig == "trms":
+        from rotor_compose.calibration.trms import DEFAULT_FIT, TrmsFitOptions
+
+        fit = tuple(f"model.{n}" if "." not in n else n
+                    for n in args.fit.split(",")) if args.fit else DEFAULT_FIT
+        return TrmsFitOptions(fit=fit, segment=args.segment, zero=args.zero, skip=args.skip)
+    from rotor_compose.calibration.heli import HeliFitOptions
+
+    return HeliFitOptions(skip=args.skip)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Calibrate, write the file and the report; return the summary."""
+    nominal_file = args.params_file or str(default_config(f"{args.rig}.yaml"))
+    options = _options(args)
+    t0 = time.perf_counter()
+    if args.rig == "trms":
+        result, values, notes, parts = calibrate_trms(args.bags, nominal_file, options)
+    else:
+        from rotor_compose.calibration.heli import calibrate_heli
+
+        result, values, notes, parts = calibrate_heli(args.bags, nominal_file, options)
+    wall = time.perf_counter() - t0
+    records = parts["records"]
+    versions = sorted({f"{r.version.get('version', '?')} {r.version.get('git', '')}".strip()
+                       for r in records})
+    me = project_version()
+    calibrated_by = f"rotor-rig {me['version']}" + (f" ({me['git']})" if me["git"] else "")
+    nominal_digest = file_digest(nominal_file)
+    header = [f"CALIBRATED by rotor_calibrate {args.rig} ({calibrated_by}) from "
+              f"{len(records)} bag(s):",
+              *(f"  {r.path} sha256 {r.sha256} ({r.duration:.1f} s, recorded by "
+                f"rotor-rig {r.version.get('version', '?')} {r.version.get('git', '')}"
+                .rstrip() + ")" for r in records),
+              f"  model: {args.rig}, {parts['model']}",
+              f"  starting point: {nominal_file} sha256 {nominal_digest}",
+              f"  fitted: {', '.join(result.names)} (see the comments on their lines)",
+              f"  on {time.strftime('%Y-%m-%d %H:%M:%S %z')}",
+              "  Report: " + (str(Path(args.report) / "report.md") if args.report else "none"),
+              ""]
+    write_calibrated(nominal_file, args.out, NODE[args.rig], values, notes, header)
+    summary = {"rig": args.rig,
+               "bags": [{"path": str(r.path), "sha256": r.sha256, "duration": r.duration,
+                         "recorded_by": r.version} for r in records],
+               "recorded_by": versions, "calibrated_by": me, "model": parts["model"],
+               "nominal_file": nominal_file, "nominal_sha256": nominal_digest,
+               "out": args.out, "wall_time": wall, **result.as_dict(),
+               "prediction_rms": parts["rms"], "written": values}
+    if args.report:
+        rep = Path(args.report)
+        rep.mkdir(parents=True, exist_ok=True)
+        (rep / "report.md").write_text(report_text(
+            args.rig, records, parts["model"], nominal_file, result, parts["structural"],
+            parts["rms"], calibrated_by, nominal_digest), encoding="utf-8")
+        write_json(rep / "report.json", summary)
+        plot_fit(rep / "fit.png", records[0], *parts["plot"])
+    return summary
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The printed summary."""
+    how = (f"{s['evaluations']} model evaluations" if s["rig"] == "trms"
+           else "linear least squares per axis")
+    lines = [f"rotor_calibrate {s['rig']}: {len(s['bags'])} bag(s), {how}, "
+             f"{s['wall_time']:.1f} s; wrote {s['out']}",
+             f"  cost {s['cost_nominal']:.4g} (nominal) -> {s['cost']:.4g} (fitted)"]
+    for n, p in s["parameters"].items():
+        lines.append(f"  {n:24s} {p['nominal']:11.5g} -> {p['fitted']:11.5g}  95 % "
+                     f"[{p['low95']:.5g}, {p['high95']:.5g}]")
+    bad = [c["combination"] for c in s["combinations"] if not c["identified"]]
+    lines.append("  not identified: " + ("; ".join(bad) if bad else "none (every combination "
+                                         "of the fitted parameters is determined)"))
+    return "\n".join(lines)
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command line of ``rotor_calibrate`` (also for scripts: ``run(parse_args([...]))``)."""
+    ap = argparse.ArgumentParser(prog="rotor_calibrate", description=__doc__.split("\n\n")[0])
+    ap.add_argument("rig", choices=sorted(NODE), help="which rig")
+    ap.add_argument("bags", nargs="+", help="bags of the rig (.mcap files or rosbag2 folders)")
+    ap.add_argument("--out", required=True, help="calibrated plant parameter file to write")
+    ap.add_argument("--report", help="folder for report.md, report.json and fit.png")
+    ap.add_argument("--params-file", help="nominal plant parameters, the starting point and "
+                    "everything not fitted (default config/<rig>.yaml)")
+    ap.add_argument("--fit", help="trms: comma-separated model parameters to fit (default "
+                    "k_fv,k_fh,m_cb,f_rv,f_rh,B_mr,B_tr,k_tm,k_tr)")
+    ap.add_argument("--segment", type=float, default=3.0, help="trms: length of the replayed "
+                    "segments [s] (default 3)")
+    ap.add_argument("--zero", choices=["rest", "hover"], default="rest", help="trms: where "
+                    "the pitch encoder read zero: the rig switched on at rest (default; the "
+                    "identification scenario) or at pitch 0")
+    ap.add_argument("--skip", type=float, default=0.0, help="seconds at the start of each "
+                    "bag not used (default 0)")
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    args = ap.parse_args(argv)
+    if not args.segment > 0 or not args.skip >= 0:
+        ap.error(f"--segment {args.segment} must be > 0 and --skip {args.skip} >= 0")
+    return args
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``rotor_calibrate``."""
+    args = parse_args(argv)
+    try:
+        summary = run(args)
+    except (CalibrationDataError, ConfigError, ModelError) as err:
+        sys.stderr.write(f"rotor_calibrate: {err}\n")
+        sys.exit(2)
+    if args.json:
+        sys.stdout.write(json.dumps(summary, indent=2, default=_plain) + "\n")
+    else:
+        sys.stdout.write(format_summary(summary) + "\n")
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+if __name__ == "__main__":
+    main()

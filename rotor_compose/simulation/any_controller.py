@@ -1,0 +1,255 @@
+"""Any controller on the emulated rig, in one process, with no ROS: :func:`simulate`.
+
+    from rotor_compose.simulation.any_controller import simulate
+    result = simulate(MyController, "trms", "pitch_disturbance", seed=0)
+    result.summary["settling_time"], result.rows[:, result.column("voltage_main")]
+
+The plant is the nodes' plant core around the emulated rig, run in the lock-step order
+(sample k, the controller's answer to it, integration to sample k+1), as ``rotor_sim``
+runs our controllers: the same scenario and seed give the trajectory ``rig --mode
+lockstep`` gives over DDS. The controller is the ROS-free law interface of
+:mod:`rotor_base.protocols` (``command_for(sample)``); it sees only what the contract
+carries (encoder angles, tachometer speeds, the sample time) and hands back volts. The
+plant treats its answers as the plant node treats ``motor_voltage``: a command of the
+wrong length or with a non-finite entry is rejected and counted (the previous voltage
+stays), one beyond the limits is clamped and counted.
+
+The helicopter's runs track the scenario's reference signals (the square waves (23)
+through the reference model, ``rotor_base.reference_model.TrackingReference``, the
+paper's reference in ``config/mfc.yaml`` unless another is given): the controller gets
+their parameters in its context and builds them itself, sample by sample, and the
+figures measure tracking against the same signals, from the encoder readings. Over DDS
+``rig heli3dof --controller`` hands the same parameters to the controller node
+(``reference.*``) and stores them in the bag for ``bag_review``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotor_base import contract
+from rotor_base.errors import ConfigError
+from rotor_base.metrics import chatter_summary, tracking_summary
+from rotor_base.motors_held import MotorsHeld
+from rotor_base.paramspec import build, load_ros_params
+from rotor_base.protocols import (
+    Controller,
+    ControllerContext,
+    ControllerFactory,
+    ControllerOutputError,
+    as_sample,
+    build_controller,
+    command_of,
+    load_controller,
+)
+from rotor_base.reference_model import ReferenceParams, TrackingReference
+from rotor_base.resources import default_config
+from rotor_base.scenarios import Scenario
+from rotor_compose.simulation import heli_loop, trms_loop
+from rotor_compose.simulation.engine import emulated_plant, run_lockstep
+from rotor_plant.heli3dof.rig import HeliReading, HeliRig
+from rotor_plant.trms.rig import TrmsReading, TrmsRig
+
+#: Columns of :attr:`SimResult.rows` for the TRMS, one row per sample: what the contract
+#: carries (encoders, tachometers, the command) and how the plant took the command.
+TRMS_COLUMNS = ("t", "pitch", "yaw", "main_speed", "tail_speed", "voltage_main",
+                "voltage_tail", "saturated", "clamped", "rejected")
+#: The helicopter's: the encoders, the reference (the model's outputs and the square
+#: waves), the command and how the plant took it.
+HELI_COLUMNS = ("t", "elevation", "pitch", "travel", "elevation_ref", "travel_ref", "u_m1",
+                "u_m2", "voltage_front", "voltage_back", "saturated", "clamped", "rejected")
+
+
+__all__ = ["HELI_COLUMNS", "TRMS_COLUMNS", "ControllerContext", "ControllerOutputError",
+           "SimResult", "load_controller", "paper_reference", "simulate"]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One run: its rows (:data:`TRMS_COLUMNS`), the figures and the plant's counters."""
+
+    columns: tuple[str, ...]
+    rows: NDArray[np.float64]
+    summary: dict[str, Any]
+
+    def column(self, name: str) -> int:
+        """The index of column ``name`` in :attr:`rows`."""
+        return self.columns.index(name)
+
+
+def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
+             scenario: str | Scenario | None = None, seed: int = 0,
+             plant_params: str | Path | Mapping[str, Any] | None = None,
+             duration: float | None = None,
+             reference: ReferenceParams | None = None) -> SimResult:
+    """Run ``controller`` on the emulated rig through one scenario.
+
+    Parameters
+    ----------
+    controller : Controller or callable
+        An object with ``command_for(sample) -> output`` (:class:`rotor_base.protocols.
+        Controller`; the output a sequence of volts or an object with ``voltage`` and
+        optionally ``saturated``; ``None`` answers nothing, and the plant's watchdog turns
+        the motors off after ``command_timeout``), or a class or function that builds one
+        from a :class:`ControllerContext`.
+    rig : str
+        ``trms`` or ``heli3dof``.
+    scenario : str or Scenario, optional
+        A scenario of ``config/<rig>_scenarios.yaml`` by name, or one built by the caller
+        (default ``pitch_disturbance``, ``nominal``). Its controller overrides are for our
+        controllers and are not applied.
+    seed : int
+        Seed of the sensor noise.
+    plant_params : path or mapping, optional
+        The plant's parameter file (or its flat parameters), default
+        ``config/<rig>.yaml``.
+    duration : float, optional
+        Overrides the scenario's duration [s].
+    reference : ReferenceParams, optional
+        Helicopter: the reference to track (default: the paper's, ``reference`` of
+        ``config/mfc.yaml``).
+
+    Returns
+    -------
+    SimResult
+        Rows of :data:`TRMS_COLUMNS` (one per sample, shape (n, 10)) or
+        :data:`HELI_COLUMNS` (shape (n, 13)) and the figures of docs/figures.md (TRMS:
+        the regulation figures; helicopter: the tracking figures against the reference
+        model's outputs, from the readings; ``chatter``) with the plant's counters
+        (``rejected_length``, ``rejected_nonfinite``, ``clamped_commands``,
+        ``watchdog_trips``, ``unanswered_samples``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown rig or scenario, a plant file that does not load, or a ``controller``
+        that cannot be built from the context or has no ``command_for``.
+    ControllerOutputError
+        An answer that is not a command at all.
+    """
+    if rig not in ("trms", "heli3dof"):
+        raise ConfigError(f"rig '{rig}': expected trms or heli3dof")
+    from rotor_compose.simulation.cli import scenario_for
+
+    sc = scenario if isinstance(scenario, Scenario) else scenario_for(rig, scenario, duration)
+    if isinstance(scenario, Scenario) and duration is not None:
+        sc = Scenario(sc.name, sc.description, duration, sc.event_time, sc.plant,
+                      sc.controller)
+    node = f"{rig}_node"
+    flat = (dict(plant_params) if isinstance(plant_params, Mapping) else
+            load_ros_params(plant_params or default_config(f"{rig}.yaml"), node))
+    if rig == "heli3dof":
+        return _simulate_heli(controller, sc, seed, flat, reference)
+    plant = trms_loop.setup_plant(flat, sc, seed)
+    emulated, core = emulated_plant(plant, TrmsRig, TrmsReading)
+    context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
+                                tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
+    law = build_controller(controller, context)
+    limits = tuple(emulated.voltage_limits)
+    rows: list[tuple[float, ...]] = []
+    counts = {"clamped_commands": 0, "unanswered_samples": 0}
+
+    held_motors = MotorsHeld(plant.node.command_timeout)   # as law_node's shell does
+
+    def answer(t: float, r: TrmsReading) -> Sequence[float] | None:
+        sample = as_sample(t, r)
+        held_motors.before_answer(law, t)
+        out = law.command_for(sample)
+        if out is None:
+            counts["unanswered_samples"] += 1
+            held = emulated.voltage
+            rows.append((t, *sample.angles, *sample.speeds, *held,
+                         float(contract.at_limit(held, limits)), 0.0, 0.0))
+            return None
+        volts, _ = command_of(out, sample.t)
+        held_motors.answered(t)
+        verdict = core.command(list(volts))
+        clamped = verdict == "clamped"
+        counts["clamped_commands"] += clamped
+        rejected = verdict.startswith("rejected")
+        # Saturated: the command the plant holds is at a limit, whoever clipped it (the law
+        # or the plant): the rule of rig and bag_review, which see only the contract's
+        # topics, so that the figure means the same in every tool. (A law's own flag is
+        # not used: a law that clips to the limit itself would otherwise count 0 % here
+        # and 28 % over DDS for the same run, as a new user saw.)
+        held = emulated.voltage
+        rows.append((t, *sample.angles, *sample.speeds, *held,
+                     float(contract.at_limit(held, limits)), float(clamped), float(rejected)))
+        return None
+
+    run_lockstep(core, emulated.read, answer)
+    run = np.array(rows, dtype=float).reshape(-1, len(TRMS_COLUMNS))
+    c = core.counters
+    summary = {"scenario": sc.name, "seed": seed, **trms_loop.regulation_figures(
+                   plant.encoder_zero, sc.event_time, run[:, 0], run[:, 1:3], run[:, 5:7],
+                   run[:, 7]),
+               "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
+               "watchdog_trips": c.watchdog_trips, **counts}
+    return SimResult(TRMS_COLUMNS, run, summary)
+
+
+def paper_reference() -> ReferenceParams:
+    """The paper's reference (23) and reference model (4): ``config/mfc.yaml``'s."""
+    from rotor_control.mfc.controller import MfcParams
+
+    return build(MfcParams, load_ros_params(default_config("mfc.yaml"), "mfc_node")).reference
+
+
+def _simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                   flat: Mapping[str, Any], reference: ReferenceParams | None) -> SimResult:
+    """:func:`simulate` on the helicopter: the reference built beside the controller, as
+    the controller is told to build it, and the tracking figures against it."""
+    plant = heli_loop.setup_plant(flat, sc, seed)
+    emulated, core = emulated_plant(plant, HeliRig, HeliReading)
+    ref_params = reference if reference is not None else paper_reference()
+    limits = tuple(emulated.voltage_limits)
+    context = ControllerContext("heli3dof", contract.HELI3DOF, 1.0 / plant.node.sensor_rate,
+                                limits, (0.0, 0.0, 0.0), sc, seed, ref_params)
+    law = build_controller(controller, context)
+    track = TrackingReference(ref_params)
+    rows: list[tuple[float, ...]] = []
+    counts = {"clamped_commands": 0, "unanswered_samples": 0}
+    held_motors = MotorsHeld(plant.node.command_timeout)
+
+    def answer(t: float, r: HeliReading) -> Sequence[float] | None:
+        sample = as_sample(t, r)
+        ref = track.step(t, r.elevation, r.travel)
+        held_motors.before_answer(law, t)
+        out = law.command_for(sample)
+        verdict = ""
+        if out is None:
+            counts["unanswered_samples"] += 1
+        else:
+            volts, _ = command_of(out, sample.t)
+            held_motors.answered(t)
+            verdict = core.command(list(volts))
+            counts["clamped_commands"] += verdict == "clamped"
+        held = emulated.voltage
+        rows.append((t, *sample.angles, *ref.outputs, *ref.inputs, *held,
+                     float(contract.at_limit(held, limits)), float(verdict == "clamped"),
+                     float(verdict.startswith("rejected"))))
+        return None
+
+    run_lockstep(core, emulated.read, answer)
+    run = np.array(rows, dtype=float).reshape(-1, len(HELI_COLUMNS))
+    c = core.counters
+    summary = {"scenario": sc.name, "seed": seed, **heli_figures(run),
+               "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
+               "watchdog_trips": c.watchdog_trips, **counts}
+    return SimResult(HELI_COLUMNS, run, summary)
+
+
+def heli_figures(run: NDArray[np.float64]) -> dict[str, Any]:
+    """The figures of any controller's helicopter run (rows of :data:`HELI_COLUMNS`): the
+    tracking figures, reference minus reading, and the command chatter, over the whole
+    run (the helicopter tracks all the time: docs/chatter.md)."""
+    errors = run[:, [4, 5]] - run[:, [1, 3]]
+    volts = run[:, [8, 9]]
+    return {**tracking_summary(run[:, 0], errors, volts, run[:, 10]),
+            "chatter": chatter_summary(run[:, 0], volts, ("front", "back"))}
