@@ -31,7 +31,7 @@ $(STAMP): $(REQS)
 	@echo "$(VENV)/ is ready"
 
 demo: $(STAMP)
-	$(PY) -m rotor_compose.analysis.trms trms
+	$(PY) -m rotor_compose.analysis.cli trms
 	mkdir -p runs
 	$(PY) -m rotor_compose.bringup.cli trms --scenario pitch_disturbance --mode realtime \
 		--csv runs/demo_pitch_disturbance.csv --log runs/demo_nodes.log \

@@ -15,14 +15,21 @@ import yaml
 
 from rotor_bag.metadata import METADATA_PARAMETERS, METADATA_PROVENANCE, METADATA_RUN
 from rotor_bag.reader import BagContents, BagError, ContractTypeError, decode
-from rotor_bag.series import heli_closed_loop, named_series, require, trms_closed_loop
-from rotor_base import contract
+from rotor_bag.series import (
+    contract_closed_loop,
+    heli_closed_loop,
+    named_series,
+    require,
+    trms_closed_loop,
+)
+from rotor_base import contract, registry
 from rotor_base.bounded import brief, clip, load_yaml
 from rotor_base.errors import ConfigError
 from rotor_base.excitation import ExcitationParams
 from rotor_base.faults import FaultParams
 from rotor_base.metrics import (
     chatter_summary,
+    contract_summary,
     holding_windows,
     regulation_summary,
     tracking_summary,
@@ -187,9 +194,26 @@ def run_info(bag: BagContents) -> dict[str, Any]:
 
 
 def rigs(bag: BagContents) -> list[str]:
-    """The rigs whose encoder topic is in the bag."""
-    return [name for name, c in (("trms", contract.TRMS), ("heli3dof", contract.HELI3DOF))
-            if f"{c.namespace}/{contract.TOPIC_ENCODERS}" in bag.messages]
+    """The registered rigs whose encoder topic is in the bag (``rotor_base.registry``)."""
+    return [name for name, e in registry.rigs().items()
+            if f"{e.contract.namespace}/{contract.TOPIC_ENCODERS}" in bag.messages]
+
+
+def contract_figures(bag: BagContents, entry: registry.RigEntry) -> dict[str, Any]:
+    """The figures of a run of any rig from its contract's topics alone
+    (:func:`rotor_base.metrics.contract_summary`: each encoder angle's regulation to the
+    rig's zero, the effort, the saturation and the chatter of ``motor_voltage``), as
+    ``rotor_sim`` and ``rig`` compute them for a rig whose entry names no figures."""
+    rig = entry.contract
+    loop = contract_closed_loop(bag, rig, run_info(bag))
+    if isinstance(loop, str):
+        return {"error": loop}
+    diag = last_diagnostics(bag, rig.namespace, ": plant")
+    return {"rig": entry.name, "commands_from": "motor_voltage",
+            **contract_summary(loop.t, loop.angles, loop.volts, loop.saturated,
+                               rig.encoder_joints, rig.command_names),
+            "watchdog_trips": int(diag.get("watchdog_trips", 0) or 0),
+            "faults": fault_windows(bag, entry.node_name), "plant_counters": diag}
 
 
 def last_diagnostics(bag: BagContents, ns: str, status_suffix: str) -> dict[str, str]:
@@ -264,10 +288,11 @@ def excitation_info(bag: BagContents, controller_node: str) -> dict[str, Any] | 
             "band_hz": band, "seed": params.seed}
 
 
-def trms_figures(bag: BagContents) -> dict[str, Any]:
+def trms_figures(bag: BagContents, entry: registry.RigEntry | None = None) -> dict[str, Any]:
     """Regulation figures of a TRMS run, as ``rig`` and ``rotor_sim`` compute them
     (errors from the encoders and the controller's offsets, figures after the run's
     event), the disturbance pulses and fault windows of the plant's parameters."""
+    del entry                  # the registry's signature; the rig is known
     ns = contract.TRMS.namespace
     params = node_parameters(bag)
     tsmc, plant = _params_of(params, "tsmc_node"), _params_of(params, "trms_node")
@@ -306,9 +331,10 @@ def _settling(t: np.ndarray, e: np.ndarray, start: float, end: float) -> float |
     return float(t[last + 1] - start)
 
 
-def heli_figures(bag: BagContents) -> dict[str, Any]:
+def heli_figures(bag: BagContents, entry: registry.RigEntry | None = None) -> dict[str, Any]:
     """Tracking figures of a helicopter run: RMS and peak of e1, e2, settling after each
     reference step, effort, saturation, the identifier's estimates at the end."""
+    del entry                  # the registry's signature; the rig is known
     ns = contract.HELI3DOF.namespace
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
     if not len(t_st):
@@ -374,7 +400,8 @@ def review(bag: BagContents) -> dict[str, Any]:
     ends = [m[-1][0] for m in bag.messages.values() if m]
     figures = {}
     for rig in rigs(bag):
-        figures[rig] = trms_figures(bag) if rig == "trms" else heli_figures(bag)
+        entry = registry.rig_entry(rig)
+        figures[rig] = registry.resolve(entry.figures)(bag, entry)
     return {"complete": bag.complete, "problem": bag.problem,
             "recording_span": (max(ends) - min(starts)) * 1e-9 if starts else 0.0,
             "run": run_info(bag),

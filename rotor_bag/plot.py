@@ -23,8 +23,8 @@ import numpy as np
 from rotor_bag.figures import BAND, named_series, node_parameters, run_info
 from rotor_bag.prediction import Prediction
 from rotor_bag.reader import BagContents, BagError
-from rotor_bag.series import heli_closed_loop, trms_closed_loop
-from rotor_base import contract
+from rotor_bag.series import contract_closed_loop, heli_closed_loop, trms_closed_loop
+from rotor_base import contract, registry
 from rotor_base.excitation import Excitation, ExcitationParams
 
 SMOOTH_S = 0.05         # moving-average window of the drawn voltages [s]
@@ -74,8 +74,46 @@ def _common(t_a: np.ndarray, t_b: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     return np.intersect1d(t_a, t_b, return_indices=True)
 
 
+def _contract_series(bag: BagContents, entry: registry.RigEntry) -> RunSeries:
+    """The drawn series of a rig without a plot of its own: its encoder angles from the
+    rig's zero and its commands (:func:`rotor_bag.series.contract_closed_loop`)."""
+    rig = entry.contract
+    loop = contract_closed_loop(bag, rig, run_info(bag))
+    if isinstance(loop, str):
+        raise BagError(f"nothing to plot of {entry.name}: {loop}")
+    angles = {n: loop.angles[:, i] for i, n in enumerate(rig.encoder_joints)}
+    lows, highs = zip(*rig.voltage_limits, strict=True)
+    return RunSeries(entry.name, loop.t, angles, {}, angles,
+                     {n: loop.volts[:, i] for i, n in enumerate(rig.command_names)},
+                     (min(lows), max(highs)), {}, np.zeros(0), {}, {})
+
+
+def _plot_contract(s: RunSeries, report: dict[str, Any], path: Path) -> None:
+    """One panel per encoder angle, one of the commands (a rig without its own plot)."""
+    n = len(s.outputs) + 1
+    fig, axes = plt.subplots(n, 1, figsize=(11, 2.4 * n + 0.8), sharex=True)
+    c = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, y) in enumerate(s.outputs.items()):
+        axes[k].plot(s.t, y, color=c[k % len(c)], lw=1.0, label=name)
+        axes[k].axhline(0.0, color="k", lw=0.6)
+        axes[k].set_ylabel(f"{name} [rad]")
+    _voltage_panel(axes[-1], s, c[len(s.outputs) % len(c):] + c)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small", ncol=3)
+    axes[-1].set_xlabel("time from the first closed-loop sample [s]")
+    fig.suptitle(title(report, s.rig) + "\n" + headline(report["rigs"][s.rig]),
+                 fontsize="medium")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def run_series(bag: BagContents, rig: str) -> RunSeries:
     """The drawn series of one rig in a bag."""
+    entry = registry.rig_entry(rig)
+    if entry.plot is None:
+        return _contract_series(bag, entry)
     if rig == "trms":
         ns = contract.TRMS.namespace
         tsmc = _params(bag, "tsmc_node")
@@ -240,6 +278,9 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
         raise OSError(0, "nothing to plot: no rig's closed-loop samples in the bag", str(path))
     rig = rig_names[0]          # one rig per run is what rig --bag records
     s, fig_data = run_series(bag, rig), report["rigs"][rig]
+    if registry.rig_entry(rig).plot is None:
+        _plot_contract(s, report, path)
+        return
     has_est = bool(s.estimates)
     # A TRMS run of another controller than TSMC has no sliding variables to draw.
     n_run = (4 if s.sliding else 3) if rig == "trms" else (5 if has_est else 4)

@@ -43,7 +43,7 @@ from rotor_bag.reader import (
     decode,
     read_bag,
 )
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.vocabulary import BY_KEY, FIGURES, format_figures, value_text
 
 EXIT_BAD_BAG = 2
@@ -178,8 +178,7 @@ def _compare_rows(reports: Sequence[dict[str, Any]]) -> list[tuple[str, list[str
                                   for g in figs]))
             elif f.per == "motor":
                 width = max(len(g.get(f.key, ())) for g in figs)
-                motors = {"trms": contract.TRMS, "heli3dof": contract.HELI3DOF}[rig] \
-                    .command_names
+                motors = registry.rig_entry(rig).contract.command_names
                 for i in range(width):
                     motor = motors[i] if i < len(motors) else str(i + 1)
                     rows.append((f"{rig} {f.label} {motor}{unit}",

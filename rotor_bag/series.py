@@ -127,6 +127,54 @@ def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
     return TrmsLoop(t_enc, angles + offsets, held, at_limit, "motor_voltage")
 
 
+@dataclass(frozen=True)
+class ContractLoop:
+    """One run of any rig from the contract's topics alone.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sample times from the first sample [s].
+    angles : ndarray, shape (n, m)
+        Encoder angles plus the offsets the run info stores (``encoder_offsets``; 0
+        without) [rad].
+    volts : ndarray, shape (n, k)
+        The command in force [V] (``motor_voltage`` paired as rig's monitor pairs it).
+    saturated : ndarray of bool, shape (n,)
+    """
+
+    t: np.ndarray
+    angles: np.ndarray
+    volts: np.ndarray
+    saturated: np.ndarray
+
+
+def contract_closed_loop(bag: BagContents, rig: contract.RigContract, run: dict[str, Any]
+                         ) -> ContractLoop | str:
+    """The closed loop of a run of any rig from its encoders and ``motor_voltage``, or why
+    there is none (a sentence)."""
+    ns = rig.namespace
+    t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
+    if not len(t_enc):
+        return "no encoder samples"
+    require(enc, rig.encoder_joints, f"{ns}/encoders")
+    angles = np.column_stack([enc[n] for n in rig.encoder_joints])
+    t_enc, angles, held = _held_commands(bag, rig, run, t_enc, angles)
+    if held is None:
+        return f"no valid command on {ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
+    offsets = np.zeros(len(rig.encoder_joints))
+    stored = run.get("encoder_offsets")          # text: "0.1,-0.2" (rig --controller)
+    if stored is not None:
+        parts = str(stored).split(",")
+        if len(parts) != len(offsets):
+            raise BagError(f"run info's encoder_offsets is {brief(stored)}: expected "
+                           f"{len(offsets)} numbers, one per encoder joint")
+        offsets = np.array([number({"o": p}, "o", "the run info's encoder_offsets",
+                                   text=True) for p in parts])
+    return ContractLoop((t_enc - t_enc[0]) * 1e-9, angles + offsets, held,
+                        contract.at_limit(held, rig.voltage_limits))
+
+
 def _held_commands(bag: BagContents, rig: contract.RigContract, run: dict[str, Any],
                    t_enc: np.ndarray, angles: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -224,3 +224,30 @@ def holding_windows(t: ArrayLike, events: list[tuple[float, float | None]]
         if settle is not None:
             out.append((start + settle, end))
     return out
+
+
+def contract_summary(t: ArrayLike, angles: ArrayLike, voltages: ArrayLike,
+                     saturated: ArrayLike, joints: tuple[str, ...],
+                     commands: tuple[str, ...]) -> dict[str, Any]:
+    """The figures of a run of any rig from the contract's signals alone: each encoder
+    angle's regulation to the rig's zero from t = 0 (:func:`regulation_summary`, errors
+    the angles themselves) and the command's chatter (:func:`chatter_summary`, whole
+    run). What ``rotor_sim``, ``rig`` and ``bag_review`` report for a rig whose registry
+    entry names no figures of its own.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times from the first sample [s].
+    angles : array_like, shape (n, m)
+        Encoder angles from the rig's zero [rad], in the order of ``joints``.
+    voltages : array_like, shape (n, k)
+        The command in force at each sample [V], in the order of ``commands``.
+    saturated : array_like of bool, shape (n,)
+    joints, commands : tuple of str
+        The contract's encoder joints and command names.
+    """
+    s = regulation_summary(np.asarray(t, dtype=float), angles, voltages, saturated, 0.0,
+                           names=joints)
+    return {**{k: s[k] for k in TRACKING_FIGURES},
+            "chatter": chatter_summary(t, voltages, commands)}

@@ -37,7 +37,7 @@ EXECUTABLES: dict[str, tuple[str, bool]] = {
     "contract_check": ("rotor_driver.contract_check_node:main", True),
     "trms_udp_pair": ("rotor_compose.bringup.udp_pair:main", True),
     # offline tools
-    "rotor_analysis": ("rotor_compose.analysis.trms:main", False),
+    "rotor_analysis": ("rotor_compose.analysis.cli:main", False),
     "rotor_sim": ("rotor_compose.simulation.cli:main", False),
     "bag_review": ("rotor_compose.review.cli:main", False),
     "rotor_calibrate": ("rotor_compose.calibration.cli:main", False),

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rotor_base import contract
+from rotor_base import contract, registry
 
 
 @dataclass(frozen=True)
@@ -34,21 +34,37 @@ class CheckResult:
 
 @dataclass(frozen=True)
 class RigSpec:
-    """What the check expects of one rig beyond the topic names (docs/contract.md)."""
+    """What the check expects of one rig beyond the topic names (docs/contract.md): its
+    contract (joints, commands, sample period, voltage limits) and, from its registry
+    entry, the encoders' resolution and the command the check sends."""
 
     rig: contract.RigContract
     counts_per_rev: tuple[int, ...]
-    voltage_limits: tuple[tuple[float, float], ...]
     check_volts: tuple[float, ...]
-    sample_period: float = 0.002
     speed_bound: float = 2000.0
 
+    @property
+    def voltage_limits(self) -> tuple[tuple[float, float], ...]:
+        """Per command entry, the contract's (lowest, highest) voltage [V]."""
+        return self.rig.voltage_limits
 
-RIG_SPECS = {
-    "trms": RigSpec(contract.TRMS, (4096, 4096), ((-2.5, 2.5), (-2.5, 2.5)), (0.3, 0.1)),
-    "heli3dof": RigSpec(contract.HELI3DOF, (4096, 4096, 8192), ((0.0, 5.0), (0.0, 5.0)),
-                        (0.5, 0.5)),
-}
+    @property
+    def sample_period(self) -> float:
+        """The contract's sample period [s]."""
+        return self.rig.sample_period
+
+
+def rig_spec(name: str) -> RigSpec:
+    """The check's expectations of registered rig ``name`` (``rotor_base.registry``).
+
+    Raises
+    ------
+    rotor_base.registry.RegistryError
+        No rig of that name.
+    """
+    entry = registry.rig_entry(name)
+    return RigSpec(entry.contract, entry.counts_per_rev, entry.check_volts)
+
 
 #: The stamp rule: strictly increasing; at least ``ON_GRID`` of the steps within
 #: ``STEP_TOLERANCE`` x Ts of a whole number n >= 1 of sample periods; none shorter

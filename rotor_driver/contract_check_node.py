@@ -31,7 +31,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.processes import stop
 from rotor_driver import conformance as cf
 from rotor_driver.conformance import CheckResult, RigSpec, SensorMsg
@@ -205,7 +205,7 @@ def run_checks(rig: str, namespace: str | None = None, duration: float = 2.0,
                alive: Callable[[], bool] = lambda: True) -> list[CheckResult]:
     """Every check against the back end on ``namespace`` (default the rig's), with rclpy
     initialised by the caller. ``alive``: False stops waiting (a launched back end died)."""
-    spec = cf.RIG_SPECS[rig]
+    spec = cf.rig_spec(rig)
     probe = ContractProbe(spec, namespace or spec.rig.namespace)
     executor = _executor()
     executor.add_node(probe)
@@ -275,7 +275,7 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="contract_check", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="Rules: docs/contract.md, 'Conformance'.")
-    ap.add_argument("rig", choices=sorted(cf.RIG_SPECS))
+    ap.add_argument("rig", choices=registry.rig_names())
     ap.add_argument("--namespace", help="the back end's namespace (default the rig's)")
     ap.add_argument("--launch", metavar="CMD", help="start the back end from this command "
                     "line, check it, stop it with SIGINT and check that it exits with 0")
@@ -296,7 +296,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``contract_check``."""
     args = _parser().parse_args(argv)
-    spec = cf.RIG_SPECS[args.rig]
+    spec = cf.rig_spec(args.rig)
     if args.volts is not None and len(args.volts) != len(spec.rig.command_names):
         print(f"contract_check: --volts takes {len(spec.rig.command_names)} values "
               f"({', '.join(spec.rig.command_names)}), got {len(args.volts)}", file=sys.stderr)

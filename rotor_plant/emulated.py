@@ -14,17 +14,54 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from rotor_base.contract import RigContract
 from rotor_base.errors import ModelError
+from rotor_base.protocols import Rig
 from rotor_base.stamps import stamp_ns
 from rotor_driver.kit import Sample
 from rotor_plant.plant_core import PlantCore
 
 # How long before a sample's instant the sample clock wakes to prepare it [s].
 _LEAD = 0.0003
+
+
+@dataclass(frozen=True)
+class PlantKind:
+    """An emulated rig as its plant node and the offline loops build it: what a rig's
+    registry entry names (``rotor_base.registry.RigEntry.plant``).
+
+    Attributes
+    ----------
+    node_name : str
+        The plant node's name (its section of the parameter file).
+    contract : RigContract
+    params : type
+        The rig's frozen parameter dataclass (``rotor_base.paramspec`` fields).
+    rig : callable
+        ``rig(params, rng) -> Rig``: the emulated rig, seeded.
+    reading : type
+        Its reading, whose ``ANGLES`` and ``SPEEDS`` name the encoder and tachometer
+        fields in the contract's joint order.
+    """
+
+    node_name: str
+    contract: RigContract
+    params: type
+    rig: Callable[[Any, np.random.Generator], Rig]
+    reading: type
+
+
+def reading_sample(reading: Any, stamp: int) -> Sample:
+    """A rig's reading as the driver kit's sample stamped ``stamp`` [ns]: its ``ANGLES``
+    as positions, its ``SPEEDS`` as velocities (the one conversion of the plant node,
+    the UDP firmware and the offline loops)."""
+    return Sample(stamp, tuple(float(getattr(reading, n)) for n in reading.ANGLES),
+                  tuple(float(getattr(reading, n)) for n in reading.SPEEDS))
 
 
 def wait_until_ns(due_ns: int) -> None:

@@ -111,7 +111,7 @@ class PlantCore:
     def motors_off(self) -> None:
         """Zero voltage now, as the watchdog does, without counting a trip (the node's
         shell turned the motors off: its watchdog, a failure, the end of a run)."""
-        self.rig.set_voltage(0.0, 0.0)
+        self.rig.set_voltage(*([0.0] * self.n_inputs))
         self.watchdog_active = True
         self.last_command_t = -math.inf
 

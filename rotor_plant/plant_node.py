@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -24,13 +23,11 @@ from rosgraph_msgs.msg import Clock
 
 from rotor_base import contract
 from rotor_base.errors import ConfigError
-from rotor_base.protocols import Rig
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.stamps import stamp_ns
 from rotor_driver.connect_node import ControllerWait
-from rotor_driver.kit import Sample
 from rotor_driver.shell_node import stamp_msg
-from rotor_plant.emulated import EmulatedHardware, check_state
+from rotor_plant.emulated import EmulatedHardware, PlantKind, check_state, reading_sample
 from rotor_plant.plant_core import core_for
 from rotor_plant.plant_params import PlantNodeParams
 from rotor_ros.params import declare_and_load
@@ -59,24 +56,16 @@ class PlantNode(ControllerWait):
 
     Parameters
     ----------
-    name : str
-        Node name.
-    rig_contract : contract.RigContract
-    rig_params_cls : type
-        The rig's parameter dataclass (its fields are the node's other parameters).
-    make_rig : callable
-        ``make_rig(rig_params, rng) -> rig`` (a :class:`rotor_plant.plant_core.Rig` with
-        ``voltage_limits``).
-    reading_cls : type
-        The rig's reading dataclass (its ``ANGLES`` and ``SPEEDS`` name the
-        fields that sensor faults act on).
-    to_sample : callable
-        ``to_sample(reading, stamp_ns) -> Sample``: one reading as a contract sample.
+    kind : PlantKind
+        The rig: its node name, contract, parameter dataclass (whose fields are the
+        node's other parameters), the rig's constructor ``rig(params, rng)`` and its
+        reading (whose ``ANGLES`` and ``SPEEDS`` are the sample's and what sensor faults
+        act on).
     """
 
-    def __init__(self, name: str, rig_contract: contract.RigContract, rig_params_cls: type,
-                 make_rig: Callable[[Any, np.random.Generator], Rig], reading_cls: type,
-                 to_sample: Callable[[Any, int], Sample]) -> None:
+    def __init__(self, kind: PlantKind) -> None:
+        name, rig_contract, rig_params_cls = kind.node_name, kind.contract, kind.params
+        make_rig, reading_cls = kind.rig, kind.reading
         super().__init__(name, rig_contract)
         self.params, self.rig_params, self.sched = declare_and_load(
             self, [(PlantNodeParams, ""), (rig_params_cls, ""), (SchedParams, "")])
@@ -93,7 +82,7 @@ class PlantNode(ControllerWait):
         self.core = core_for(self.rig, len(rig_contract.command_names), p.sensor_rate,
                              p.plant_rate, p.command_timeout, p.stop_after,
                              self.rig_params.faults, p.seed, reading_cls)
-        self.emulated = EmulatedHardware(self.core, to_sample, self.rig.voltage_limits)
+        self.emulated = EmulatedHardware(self.core, reading_sample, self.rig.voltage_limits)
         self.started = False
         self.extra_answers = 0
         self.await_subscribers = p.await_subscribers

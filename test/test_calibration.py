@@ -223,13 +223,13 @@ def test_rotor_calibrate_on_a_dds_bag_writes_a_file_the_tools_run(
     assert "identification run: prbs excitation of +-[0.4, 0.5] V" in printed
     assert "excitation band 0 .. 1.47 Hz (a new sign every 0.3 s)" in printed
     assert "recorded plant (trms_node parameters stored in the bag)" in printed
-    ana = _run(["rotor_compose.analysis.trms", "trms", "--params-file", str(out), "--json"],
+    ana = _run(["rotor_compose.analysis.cli", "trms", "--params-file", str(out), "--json"],
                ros_env)
-    nom = _run(["rotor_compose.analysis.trms", "trms", "--json"], ros_env)
+    nom = _run(["rotor_compose.analysis.cli", "trms", "--json"], ros_env)
     assert ana.returncode == nom.returncode == 0, ana.stderr
     hover, hover0 = json.loads(ana.stdout)["hover"], json.loads(nom.stdout)["hover"]
     assert hover["omega_m"] != pytest.approx(hover0["omega_m"], rel=1e-2)  # thrust x1.2
-    tsmc = _run(["rotor_compose.analysis.trms", "trms", "--params-file", str(out),
+    tsmc = _run(["rotor_compose.analysis.cli", "trms", "--params-file", str(out),
                  "--tsmc-config"],
                 ros_env)
     assert tsmc.returncode == 0, tsmc.stderr

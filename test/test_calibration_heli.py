@@ -98,9 +98,9 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     assert "rms residual:" in text
 
     # rotor_analysis: the file's model is the fitted one (close to the hidden plant's).
-    ana = _run(["rotor_compose.analysis.trms", "heli3dof", "--params-file", str(out), "--json"],
+    ana = _run(["rotor_compose.analysis.cli", "heli3dof", "--params-file", str(out), "--json"],
                ros_env)
-    nom = _run(["rotor_compose.analysis.trms", "heli3dof", "--json"], ros_env)
+    nom = _run(["rotor_compose.analysis.cli", "heli3dof", "--json"], ros_env)
     assert ana.returncode == nom.returncode == 0, ana.stderr
     fitted, nominal = json.loads(ana.stdout), json.loads(nom.stdout)
     p_hidden = true_p(build(HeliRigParams, split_params(
@@ -118,7 +118,7 @@ def test_heli_calibrated_file_runs_with_every_tool_and_review_shows_the_fit(
     # The controller's and the identifier's files regenerate from it.
     mfc, rls = tmp_path / "mfc.yaml", tmp_path / "rls.yaml"
     for option, path in (("--mfc-config", mfc), ("--rls-config", rls)):
-        gen = _run(["rotor_compose.analysis.trms", "heli3dof", "--params-file", str(out), option],
+        gen = _run(["rotor_compose.analysis.cli", "heli3dof", "--params-file", str(out), option],
                    ros_env)
         assert gen.returncode == 0, gen.stderr
         assert f"from {out}" in gen.stdout.splitlines()[1]

@@ -18,11 +18,11 @@ from conftest import CONFIG, ROOT
 from numpy.testing import assert_allclose
 
 from rotor_driver.conformance import (
-    RIG_SPECS,
     FirstSamples,
     SensorMsg,
     check_samples,
     check_stamps,
+    rig_spec,
 )
 
 KIT_DRIVER = ROOT / "test" / "kit_driver.py"
@@ -50,7 +50,7 @@ def _stamps(steps_in_ts: list[float], jitter_ns: int = 0) -> list[int]:
 ])
 def test_the_stamp_rule_judges_the_stamps_not_the_punctuality(steps, jitter_ns, problem,
                                                              missed) -> None:
-    rate, rule = check_stamps(RIG_SPECS["trms"], _stamps(steps, jitter_ns))
+    rate, rule = check_stamps(rig_spec("trms"), _stamps(steps, jitter_ns))
     assert rate.ok
     if problem is None:
         assert rule.ok, rule.detail
@@ -68,7 +68,7 @@ def test_the_stamp_rule_judges_the_stamps_not_the_punctuality(steps, jitter_ns, 
     ([1.0] * 40, False, False),                       # too few to judge
 ])
 def test_the_samples_check_counts_missing_samples_on_the_stamps(steps, ok, warning) -> None:
-    spec = RIG_SPECS["trms"]
+    spec = rig_spec("trms")
     enc = [SensorMsg(t, spec.rig.encoder_joints, (0.0, 0.0)) for t in _stamps(steps)]
     tach = [SensorMsg(m.stamp_ns, spec.rig.tacho_joints, (0.0, 0.0)) for m in enc]
     results = {r.name: r for r in check_samples(spec, enc, tach, 900)}

@@ -534,7 +534,7 @@ def test_the_tsmc_loop_closes_and_settles_through_the_driver(procs, ros_env) -> 
     # Up before the run's clock starts (rig allows the graph 30 s beyond the run).
     FakeDriver(port).connect(180)
     graph.plant = NodeProc("rotor_plant.trms.udp.driver_node", CONFIG / "trms_udp.yaml",
-                           {"port": port})
+                           {"port": port}, node="udp_driver_node")
     rows, info = run_graph(graph, "realtime", ros_env)
     s = summarize(rows)
     assert not info["timed_out"], info

@@ -8,6 +8,7 @@ knowledge of the plant, so that neither imports the plant model.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,7 @@ import numpy as np
 
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params, split_params
+from rotor_base.resources import default_config
 from rotor_ident.identifier import IdentParams
 from rotor_plant.heli3dof.model import accelerations, derive_p, hover_voltage, rest_elevation
 from rotor_plant.heli3dof.rig import HeliRigParams, true_p
@@ -204,3 +206,26 @@ def format_heli(result: dict[str, Any]) -> str:
     lines.append("  B =")
     lines += ["    " + " ".join(f"{v: .5g}" for v in row) for row in result["B"]]
     return "\n".join(lines)
+
+
+def run_heli(args: Any) -> str:
+    """``rotor_analysis heli3dof`` (the registry's ``analysis``): what it prints.
+
+    Raises
+    ------
+    ConfigError, ModelError
+        A parameter file that does not load; an option of the TRMS's.
+    """
+    if args.tsmc_config:
+        raise ConfigError("--tsmc-config is for trms")
+    heli, rate = load_heli_params(args.params_file or default_config("heli3dof.yaml"))
+    result = heli_analysis(heli, rate)
+    if args.lqr_config:
+        from rotor_compose.analysis.lqr_design import heli_lqr_config
+        return heli_lqr_config(np.array(result["A"]), np.array(result["B"]),
+                               result["hover_voltage_each"], args.params_file)
+    if args.mfc_config:
+        return mfc_config(heli, result, args.paper, args.params_file)
+    if args.rls_config:
+        return rls_config(heli, result, args.params_file)
+    return json.dumps(result, indent=2) + "\n" if args.json else format_heli(result) + "\n"

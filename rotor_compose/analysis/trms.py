@@ -1,15 +1,11 @@
-"""``rotor_analysis``: operating point and linear analysis of a rig model.
-
-    rotor_analysis trms [--params-file config/trms.yaml] [--json | --tsmc-config]
-    rotor_analysis heli3dof [--params-file F] [--json | --mfc-config | --rls-config]
+"""``rotor_analysis trms``: operating point and linear analysis of the TRMS model.
 
 Everything printed is computed from the model code and the parameter file:
 the hover point (rotor speeds, torques and the motor voltages that hold it),
 the rest pitch, the linearisation (3) about hover with the motor torques as
 inputs, its eigenvalues, the controllability rank and the zero-dynamics
 eigenvalues of the outputs (pitch, yaw), plus the terminal sliding mode design
-computed from that linearisation (``tsmc``). For the helicopter: p1..p10 of
-model (1), the hover voltage and the rest elevation (see heli_analysis).
+computed from that linearisation (``tsmc``).
 """
 
 from __future__ import annotations
@@ -17,24 +13,17 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import control
 import numpy as np
 
-from rotor_base.errors import ConfigError, ModelError
+from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params, split_params
 from rotor_base.resources import default_config
 from rotor_compose.analysis.heli import (
-    format_heli,
     generated_from,
-    heli_analysis,
-    load_heli_params,
-    mfc_config,
-    rls_config,
 )
 from rotor_control.tsmc.design import design_tsmc
 from rotor_plant.trms.dc_motor import voltage_for_torque
@@ -202,61 +191,22 @@ def _format(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point of ``rotor_analysis``."""
-    ap = argparse.ArgumentParser(prog="rotor_analysis", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig model to analyse")
-    ap.add_argument("--params-file", help="ROS parameter YAML (default: config/trms.yaml or "
-                    "config/heli3dof.yaml)")
-    out = ap.add_mutually_exclusive_group()
-    out.add_argument("--json", action="store_true", help="print one JSON object")
-    out.add_argument("--tsmc-config", action="store_true",
-                     help="trms: print the tsmc_node parameter file (config/tsmc.yaml)")
-    ap.add_argument("--paper", action="store_true", help="with --tsmc-config / --mfc-config: "
-                    "the paper's law and rate filter exactly (config/*_paper.yaml)")
-    out.add_argument("--lqr-config", action="store_true",
-                     help="print the example LQR's parameter file, designed in volts "
-                     "(examples/trms_lqr.yaml, examples/heli_lqr.yaml; "
-                     "rotor_compose.analysis.lqr_design)")
-    out.add_argument("--mfc-config", action="store_true",
-                     help="heli3dof: print the mfc_node parameter file (config/mfc.yaml)")
-    out.add_argument("--rls-config", action="store_true",
-                     help="heli3dof: print the rls_node parameter file (config/rls.yaml)")
-    args = ap.parse_args(argv)
-    wrong = ((args.mfc_config or args.rls_config) if args.rig == "trms"
-             else args.tsmc_config)
-    if wrong:
-        ap.error(f"that config option does not apply to {args.rig}")
-    if args.paper and not (args.tsmc_config or args.mfc_config):
-        ap.error("--paper goes with --tsmc-config or --mfc-config")
-    try:
-        if args.rig == "heli3dof":
-            heli, rate = load_heli_params(args.params_file or default_config("heli3dof.yaml"))
-            result = heli_analysis(heli, rate)
-        else:
-            params = load_trms_params(args.params_file)
-            result = trms_analysis(params)
-    except (ConfigError, ModelError) as err:
-        sys.stderr.write(f"rotor_analysis: {err}\n")
-        sys.exit(2)
-    if args.tsmc_config:
-        sys.stdout.write(tsmc_config(params, result, args.paper, args.params_file))
-    elif args.lqr_config and args.rig == "heli3dof":
-        from rotor_compose.analysis.lqr_design import heli_lqr_config
-        sys.stdout.write(heli_lqr_config(np.array(result["A"]), np.array(result["B"]),
-                                         result["hover_voltage_each"], args.params_file))
-    elif args.lqr_config:
-        from rotor_compose.analysis.lqr_design import lqr_config
-        sys.stdout.write(lqr_config(params, args.params_file))
-    elif args.mfc_config:
-        sys.stdout.write(mfc_config(heli, result, args.paper, args.params_file))
-    elif args.rls_config:
-        sys.stdout.write(rls_config(heli, result, args.params_file))
-    elif args.json:
-        sys.stdout.write(json.dumps(result, indent=2) + "\n")
-    else:
-        text = format_heli(result) if args.rig == "heli3dof" else _format(result)
-        sys.stdout.write(text + "\n")
+def run_trms(args: argparse.Namespace) -> str:
+    """``rotor_analysis trms`` (the registry's ``analysis``): what it prints.
 
-if __name__ == "__main__":
-    main()
+    Raises
+    ------
+    ConfigError, ModelError
+        A parameter file that does not load or a model without a hover point; an option
+        of the helicopter's.
+    """
+    if args.mfc_config or args.rls_config:
+        raise ConfigError("--mfc-config and --rls-config are for heli3dof")
+    params = load_trms_params(args.params_file)
+    result = trms_analysis(params)
+    if args.tsmc_config:
+        return tsmc_config(params, result, args.paper, args.params_file)
+    if args.lqr_config:
+        from rotor_compose.analysis.lqr_design import lqr_config
+        return lqr_config(params, args.params_file)
+    return json.dumps(result, indent=2) + "\n" if args.json else _format(result) + "\n"

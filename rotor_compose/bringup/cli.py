@@ -24,14 +24,14 @@ import atexit
 import json
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
 from rotor_bag.writer import EXIT_WRITE_FAILED
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
@@ -46,9 +46,8 @@ from rotor_compose.bringup.graph_run import (
     run_graph,
 )
 from rotor_compose.bringup.recording_check import recording_gaps
-from rotor_compose.bringup.rig_user import misbehaviour, user_heli_graph, user_trms_graph
+from rotor_compose.bringup.rig_user import misbehaviour, user_contract_graph
 from rotor_compose.simulation import heli_loop, trms_loop
-from rotor_compose.simulation.any_controller import HELI_COLUMNS, TRMS_COLUMNS
 from rotor_compose.simulation.cli import add_run_arguments, emit_run, format_summary, scenario_for
 from rotor_compose.simulation.heli_report import format_heli_summary
 from rotor_control.mfc.estimates import MfcNodeParams
@@ -95,7 +94,8 @@ def trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                   {"encoders": "position", "tachometers": "velocity",
                    contract.TOPIC_TSMC_STATE: "position"}, _trms_rows, scenario.duration,
                   run={"rig": "trms", "scenario": scenario.name, "seed": args.seed,
-                       "event_time": scenario.event_time, "duration": scenario.duration})
+                       "event_time": scenario.event_time, "duration": scenario.duration},
+                  columns=trms_loop.COLUMNS)
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed,
@@ -187,7 +187,8 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                   lambda m: _heli_rows(m, nominal), scenario.duration, extra,
                   run={"rig": "heli3dof", "scenario": scenario.name, "seed": args.seed,
                        "event_time": scenario.event_time, "duration": scenario.duration,
-                       "adaptation": args.adaptation})
+                       "adaptation": args.adaptation},
+                  columns=heli_loop.COLUMNS)
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed,
@@ -217,6 +218,19 @@ class _NodesSaid:
         if lines:
             sys.stderr.write("rig: the nodes' last lines (all of them: --log FILE):\n"
                              + "".join(f"  {ln}\n" for ln in lines[-self.LINES:]))
+
+
+def graph_builder(entry: registry.RigEntry, law: registry.LawEntry | None,
+                  controller: str | None) -> Callable[[argparse.Namespace],
+                                                      tuple[Graph, Summary, Text]]:
+    """What builds the run's graph: a user's controller in the rig's user graph (the
+    contract's generic one unless the entry names its own), else the law's own graph."""
+    if controller or law is None or law.graph is None:
+        return (registry.resolve(entry.user_graph) if entry.user_graph
+                else user_contract_graph)
+    builder: Callable[[argparse.Namespace], tuple[Graph, Summary, Text]] = registry.resolve(
+        law.graph)
+    return builder
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -269,7 +283,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.bag and Path(args.bag).exists() and not args.overwrite:
         sys.stderr.write(f"rig: bag '{args.bag}' exists (pass --overwrite to replace it)\n")
         sys.exit(2)
-    if args.rig == "trms" and (args.adaptation != "none" or args.identifier_params):
+    if args.rig != "heli3dof" and (args.adaptation != "none" or args.identifier_params):
         ap.error("--adaptation and --identifier-params are for heli3dof")
     controllers = args.controller or []
     if args.scorecard:
@@ -280,12 +294,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     args.mode = args.mode or "realtime"
     args.controller = controllers[0] if controllers else None
     try:
-        if args.controller:
-            graph, summarize, text = (user_heli_graph if args.rig == "heli3dof"
-                                      else user_trms_graph)(args)
-        else:
-            graph, summarize, text = (heli_graph if args.rig == "heli3dof"
-                                      else trms_graph)(args)
+        entry = registry.rig_entry(args.rig)
+        law = None if args.controller else entry.default_law()
+        if law is not None and law.graph is None:   # a law without a node: law_node runs it
+            args.controller = law.controller
+        graph, summarize, text = graph_builder(entry, law, args.controller)(args)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rig: {err}\n")
         sys.exit(2)
@@ -298,11 +311,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                                         {"port": args.foxglove}))
         sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
                          "layout config/foxglove_layout.json)\n")
-    columns: tuple[str, ...]
-    if args.controller:     # the rows of any controller: the contract's signals
-        columns = HELI_COLUMNS if args.rig == "heli3dof" else TRMS_COLUMNS
-    else:
-        columns = heli_loop.COLUMNS if args.rig == "heli3dof" else trms_loop.COLUMNS
+    columns = graph.columns
     # The nodes' output goes to --log, or else to a file of rig's own, whose end rig shows
     # when the run fails (a law's traceback, a node refusing to start) and which it
     # removes at exit: a node's last words are never lost to /dev/null.

@@ -118,14 +118,17 @@ class NodeProc:
     overrides: dict[str, Any] = field(default_factory=dict)
     fqn: str = ""                   # fully qualified node name, to await its subscriptions
     command: tuple[str, ...] = ()   # a user's command line instead of the module
+    node: str = ""                  # the node's name where the module's does not say it
 
     @property
     def name(self) -> str:
         """The node's executable name (``tsmc_node`` for ``rotor_control.tsmc.node``;
-        ``controller`` for a user's command): the key of its exit code. Each process of a
-        graph has its own."""
+        ``controller`` for a user's command; else ``node``): the key of its exit code and
+        its parameter file's section. Each process of a graph has its own."""
         if self.command:
             return "controller"
+        if self.node:
+            return self.node
         parent, _, last = self.module.rpartition(".")
         return f"{parent.rpartition('.')[2]}_node" if last == "node" else last
 
@@ -144,6 +147,7 @@ class Graph:
     recorder: NodeProc | None = None
     run: dict[str, Any] = field(default_factory=dict)     # what the run is (for the bag)
     acked: bool = True         # lock-step with a recorder: the plant waits for its acks
+    columns: tuple[str, ...] = ()                         # the names of the rows' columns
 
 
 # How a graph's rows become a summary, and a summary and run info a report.

@@ -31,8 +31,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.errors import ConfigError
+from rotor_base.metrics import contract_summary
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import load_controller
 from rotor_base.reference_model import ReferenceParams, TrackingReference
@@ -43,9 +44,11 @@ from rotor_compose.simulation import heli_loop, trms_loop
 from rotor_compose.simulation.any_controller import (
     HELI_COLUMNS,
     TRMS_COLUMNS,
+    contract_columns,
     heli_figures,
 )
 from rotor_compose.simulation.cli import format_summary, scenario_for
+from rotor_compose.simulation.engine import plant_setup
 
 if TYPE_CHECKING:
     from rotor_ros.monitor_node import Monitor
@@ -85,7 +88,10 @@ def controller_command(spec: str, rig: str = "trms") -> tuple[str, ...]:
         path = [*sys.path, os.getcwd()] if os.getcwd() not in sys.path else sys.path
         with _sys_path(path):
             load_controller(spec)
-        node = "rotor_control.law_node" if rig == "trms" else "rotor_control.heli_law_node"
+        node = registry.rig_entry(rig).law_node
+        if node is None:
+            raise ConfigError(f"--controller {spec}: rig '{rig}' has no law_node to run a "
+                              "module:Class law; give a command line")
         return (sys.executable, "-m", node, "--ros-args", "-p", f"law:={spec}")
     try:
         cmd = tuple(shlex.split(spec))
@@ -164,7 +170,8 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                        "event_time": scenario.event_time, "duration": scenario.duration,
                        "controller": args.controller,
                        # What bag_review needs to judge any controller's run.
-                       "pitch_offset": offsets[0], "yaw_offset": offsets[1]})
+                       "pitch_offset": offsets[0], "yaw_offset": offsets[1]},
+                  columns=TRMS_COLUMNS)
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,
@@ -175,6 +182,82 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
         lines = [format_summary(f"rig trms over DDS, controller {args.controller!r}, "
                                 f"scenario {scenario.name}, seed {args.seed}, "
                                 f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
+        lines += [f"  controller: {line}" for line in misbehaviour(info)]
+        return "\n".join(lines)
+
+    return graph, summary, text
+
+
+def any_contract_rows(m: Monitor, rig: contract.RigContract) -> np.ndarray:
+    """The rows of any rig's run (:func:`rotor_compose.simulation.any_controller.
+    contract_columns`, t from 0) from the contract's topics, as :func:`contract_rows`."""
+    enc = m.samples[contract.TOPIC_ENCODERS]
+    tach = m.samples.get(contract.TOPIC_TACHOMETERS, {})
+    stamps = sorted(set(enc) & set(tach)) if rig.tacho_joints else sorted(enc)
+    limits = rig.voltage_limits
+    m_enc, m_tach = len(rig.encoder_joints), len(rig.tacho_joints)
+    width = 1 + m_enc + m_tach + len(limits) + 3
+    held = np.zeros(len(limits))
+    rows = []
+    for ns in stamps:
+        held, beyond, rejected = _taken(m.answers.get(ns), held, limits)
+        speeds = tach[ns][:m_tach] if m_tach else []
+        rows.append([stamp_seconds(ns - stamps[0]), *enc[ns][:m_enc], *speeds, *held,
+                     float(contract.at_limit(held, limits)), beyond, rejected])
+    return np.array(rows, dtype=float).reshape(-1, width)
+
+
+def user_contract_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
+    """The graph of any registered rig with ``args.controller`` as its controller: the
+    rig's plant node and the controller, judged by the contract's topics alone
+    (:func:`rotor_base.metrics.contract_summary`). The controller is told the encoder
+    offsets of the scenario's start pose (``encoder_offsets``) and, for a law, the
+    plant's sample period and watchdog time."""
+    entry = registry.rig_entry(args.rig)
+    if args.controller_params:
+        raise ConfigError("--controller-params is for our controllers; a user's controller "
+                          "takes its parameters in its own command line")
+    cmd = controller_command(args.controller, entry.name)
+    scenario = scenario_for(entry.name, args.scenario, args.duration)
+    plant_file = Path(args.params_file or default_config(entry.params))
+    kind = registry.resolve(entry.plant)
+    plant = plant_setup(kind, load_ros_params(plant_file, entry.node_name), scenario,
+                        args.seed)
+    zero = getattr(kind.rig(plant.rig, np.random.default_rng(0)), "encoder_zero",
+                   (0.0,) * len(entry.contract.encoder_joints))
+    offsets = [float(z) for z in zero]
+    told: dict[str, Any] = {"encoder_offsets": offsets}
+    if _LAW.match(args.controller):
+        told["sample_period"] = 1.0 / plant.node.sensor_rate
+        told["motors_held_after"] = plant.node.command_timeout
+    rig = entry.contract
+    topics = {"encoders": "position"}
+    if rig.tacho_joints:
+        topics["tachometers"] = "velocity"
+    graph = Graph(rig.namespace,
+                  NodeProc(entry.node, plant_file, {**scenario.plant, "seed": args.seed},
+                           node=entry.node_name),
+                  [NodeProc("", None, told, command=cmd)], topics,
+                  lambda m: any_contract_rows(m, rig), scenario.duration, extra=_judged,
+                  run={"rig": entry.name, "scenario": scenario.name, "seed": args.seed,
+                       "event_time": scenario.event_time, "duration": scenario.duration,
+                       "controller": args.controller,
+                       "encoder_offsets": ",".join(repr(o) for o in offsets)},
+                  columns=contract_columns(rig, kind.reading))
+    m_enc, k = len(rig.encoder_joints), len(rig.command_names)
+    first_volt = 1 + m_enc + len(rig.tacho_joints)
+
+    def summary(rows: np.ndarray) -> dict[str, Any]:
+        return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,
+                **contract_summary(rows[:, 0], rows[:, 1:1 + m_enc] + np.array(offsets),
+                                   rows[:, first_volt:first_volt + k], rows[:, -3],
+                                   rig.encoder_joints, rig.command_names)}
+
+    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
+        lines = [format_summary(f"rig {entry.name} over DDS, controller "
+                                f"{args.controller!r}, scenario {scenario.name}, seed "
+                                f"{args.seed}, {info['mode']} ({info['wall_time']:.1f} s "
+                                "wall)", s)]
         lines += [f"  controller: {line}" for line in misbehaviour(info)]
         return "\n".join(lines)
 
@@ -236,7 +319,8 @@ def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                        # What bag_review needs to judge any controller's run: the
                        # reference, each value as JSON (the run info holds scalars).
                        **{k: json.dumps(v) for k, v in told.items()
-                          if k.startswith("reference.")}})
+                          if k.startswith("reference.")}},
+                  columns=HELI_COLUMNS)
 
     def summary(rows: np.ndarray) -> dict[str, Any]:
         return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,

@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
+from rotor_base import registry
 from rotor_base.errors import ConfigError
 from rotor_base.resources import default_config
 from rotor_compose.bringup.graph_run import graph_env, recorder_proc, run_graph
 from rotor_compose.bringup.rig_user import (
     commands_taken,
     misbehaviour,
-    user_heli_graph,
-    user_trms_graph,
+    user_contract_graph,
 )
 from rotor_compose.simulation.cli import scenario_for
 
@@ -257,7 +257,9 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
                              f"--duration {scenario.event_time + SETTLE_ROOM_S + 3:g} or "
                              "more\n")
     entries = [*spec_["references"], *((spec, spec) for spec in controllers)]
-    graph_of = user_heli_graph if rig == "heli3dof" else user_trms_graph
+    entry = registry.rig_entry(rig)
+    graph_of = (registry.resolve(entry.user_graph) if entry.user_graph
+                else user_contract_graph)
     # Every graph first, so that a bad scenario or controller stops before any run.
     plans = []
     for label, spec in entries:

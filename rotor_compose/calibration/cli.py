@@ -17,13 +17,15 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from rotor_bag.metadata import project_version
+from rotor_base import registry
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
 from rotor_base.resources import default_config
@@ -32,7 +34,25 @@ from rotor_compose.calibration.fit import FitResult
 from rotor_compose.calibration.param_file import write_calibrated
 from rotor_compose.calibration.report import plot_fit, report_text, rms_table, write_json
 
-NODE = {"trms": "trms_node", "heli3dof": "heli3dof_node"}
+
+@dataclass(frozen=True)
+class Calibrator:
+    """One rig's calibration, as its registry entry names it (``calibration``).
+
+    Attributes
+    ----------
+    options : callable
+        ``options(args) -> options`` of the fit, from the command line.
+    fit : callable
+        ``fit(bags, nominal_file, options) -> (FitResult, values, notes, parts)``.
+    how : str
+        How it fits, for the summary's first line.
+    """
+
+    options: Callable[[argparse.Namespace], Any]
+    fit: Callable[[Sequence[str], str, Any],
+                  tuple[FitResult, dict[str, Any], dict[str, str], dict[str, Any]]]
+    how: str
 
 
 def calibrate_trms(bags: Sequence[str], nominal_file: str, options: Any
@@ -41,7 +61,7 @@ def calibrate_trms(bags: Sequence[str], nominal_file: str, options: Any
     from rotor_compose.calibration.trms import CHANNELS, STRUCTURAL, TrmsCalibration
 
     records = [load_record(b, "trms") for b in bags]
-    cal = TrmsCalibration(records, load_ros_params(nominal_file, NODE["trms"]), options)
+    cal = TrmsCalibration(records, load_ros_params(nominal_file, "trms_node"), options)
     result = cal.fit()
     nominal_pred = cal.predict(cal.nominal_values())
     fitted_pred = cal.predict(result.value)
@@ -71,29 +91,45 @@ def _masked(pred: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def _options(args: argparse.Namespace) -> Any:
-    if args.rig == "trms":
-        from rotor_compose.calibration.trms import DEFAULT_FIT, TrmsFitOptions
+def _trms_options(args: argparse.Namespace) -> Any:
+    from rotor_compose.calibration.trms import DEFAULT_FIT, TrmsFitOptions
 
-        fit = tuple(f"model.{n}" if "." not in n else n
-                    for n in args.fit.split(",")) if args.fit else DEFAULT_FIT
-        return TrmsFitOptions(fit=fit, segment=args.segment, zero=args.zero, skip=args.skip)
+    fit = tuple(f"model.{n}" if "." not in n else n
+                for n in args.fit.split(",")) if args.fit else DEFAULT_FIT
+    return TrmsFitOptions(fit=fit, segment=args.segment, zero=args.zero, skip=args.skip)
+
+
+def _heli_options(args: argparse.Namespace) -> Any:
     from rotor_compose.calibration.heli import HeliFitOptions
 
     return HeliFitOptions(skip=args.skip)
 
 
+def _calibrate_heli(bags: Sequence[str], nominal_file: str, options: Any
+                    ) -> tuple[FitResult, dict[str, Any], dict[str, str], dict[str, Any]]:
+    from rotor_compose.calibration.heli import calibrate_heli
+
+    return calibrate_heli(bags, nominal_file, options)
+
+
+#: The two rigs' calibrations (``rotor_base.registry``'s ``calibration``).
+TRMS = Calibrator(_trms_options, calibrate_trms, "{evaluations} model evaluations")
+HELI3DOF = Calibrator(_heli_options, _calibrate_heli, "linear least squares per axis")
+
+
+def calibrated_rigs() -> list[str]:
+    """The registered rigs that have a calibration."""
+    return sorted(n for n, e in registry.rigs().items() if e.calibration is not None)
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Calibrate, write the file and the report; return the summary."""
-    nominal_file = args.params_file or str(default_config(f"{args.rig}.yaml"))
-    options = _options(args)
+    entry = registry.rig_entry(args.rig)
+    calibrator: Calibrator = registry.served(args.rig, "calibration", "rotor_calibrate")
+    nominal_file = args.params_file or str(default_config(entry.params))
+    options = calibrator.options(args)
     t0 = time.perf_counter()
-    if args.rig == "trms":
-        result, values, notes, parts = calibrate_trms(args.bags, nominal_file, options)
-    else:
-        from rotor_compose.calibration.heli import calibrate_heli
-
-        result, values, notes, parts = calibrate_heli(args.bags, nominal_file, options)
+    result, values, notes, parts = calibrator.fit(args.bags, nominal_file, options)
     wall = time.perf_counter() - t0
     records = parts["records"]
     versions = sorted({f"{r.version.get('version', '?')} {r.version.get('git', '')}".strip()
@@ -112,7 +148,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"  on {time.strftime('%Y-%m-%d %H:%M:%S %z')}",
               "  Report: " + (str(Path(args.report) / "report.md") if args.report else "none"),
               ""]
-    write_calibrated(nominal_file, args.out, NODE[args.rig], values, notes, header)
+    write_calibrated(nominal_file, args.out, entry.node_name, values, notes, header)
     summary = {"rig": args.rig,
                "bags": [{"path": str(r.path), "sha256": r.sha256, "duration": r.duration,
                          "recorded_by": r.version} for r in records],
@@ -133,8 +169,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def format_summary(s: dict[str, Any]) -> str:
     """The printed summary."""
-    how = (f"{s['evaluations']} model evaluations" if s["rig"] == "trms"
-           else "linear least squares per axis")
+    calibrator: Calibrator = registry.served(s["rig"], "calibration", "rotor_calibrate")
+    how = calibrator.how.format(**s)
     lines = [f"rotor_calibrate {s['rig']}: {len(s['bags'])} bag(s), {how}, "
              f"{s['wall_time']:.1f} s; wrote {s['out']}",
              f"  cost {s['cost_nominal']:.4g} (nominal) -> {s['cost']:.4g} (fitted)"]
@@ -150,7 +186,7 @@ def format_summary(s: dict[str, Any]) -> str:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """The command line of ``rotor_calibrate`` (also for scripts: ``run(parse_args([...]))``)."""
     ap = argparse.ArgumentParser(prog="rotor_calibrate", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=sorted(NODE), help="which rig")
+    ap.add_argument("rig", choices=calibrated_rigs(), help="which rig")
     ap.add_argument("bags", nargs="+", help="bags of the rig (.mcap files or rosbag2 folders)")
     ap.add_argument("--out", required=True, help="calibrated plant parameter file to write")
     ap.add_argument("--report", help="folder for report.md, report.json and fit.png")

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from rotor_bag.figures import named_series, provenance
 from rotor_bag.reader import BagContents, BagError, decode, read_bag
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.errors import ConfigError
 
 Array = NDArray[np.float64]
@@ -138,7 +138,7 @@ def record_of(bag: BagContents, mcap: Path, rig: str) -> RigRecord:
     CalibrationDataError
         As :func:`load_record`.
     """
-    ns = (contract.TRMS if rig == "trms" else contract.HELI3DOF).namespace
+    ns = registry.rig_entry(rig).contract.namespace
     columns: list[Array] = []
     stamps: NDArray[np.int64] | None = None
     log_times: NDArray[np.int64] | None = None

@@ -33,11 +33,11 @@ from rotor_bag.figures import node_parameters
 from rotor_bag.prediction import Prediction, residual_figures
 from rotor_bag.reader import BagContents, BagError
 from rotor_bag.review import parser, run
+from rotor_base import registry
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
 from rotor_compose.calibration.data import CalibrationDataError, RigRecord, record_of
 
-NODE = {"trms": "trms_node", "heli3dof": "heli3dof_node"}
 SEGMENT = 3.0           # [s] replayed open loop from a measured state (rotor_calibrate's)
 
 
@@ -47,7 +47,7 @@ def recorded_plant(bag: BagContents, rig: str) -> dict[str, Any] | None:
     Parameters stored empty (an empty list reads back as ``None``) are left
     out: the model takes its defaults for them, as the node did.
     """
-    node = NODE[rig]
+    node = registry.rig_entry(rig).node_name
     stored = next((v for k, v in node_parameters(bag).items()
                    if k.rsplit("/", 1)[-1] == node), None)
     if not stored:
@@ -65,17 +65,16 @@ def plant_sections(rig: str, flat: Mapping[str, Any], source: str) -> dict[str, 
         What is wrong, naming ``source``.
     """
     from rotor_base.paramspec import build, split_params
-    from rotor_plant.heli3dof.rig import HeliRigParams
-    from rotor_plant.trms.rig import TrmsRigParams
 
-    cls = TrmsRigParams if rig == "trms" else HeliRigParams
+    entry = registry.rig_entry(rig)
+    cls = registry.resolve(entry.plant).params
     sections, rest = split_params(cls, dict(flat))
     # A file of another node (a controller's, the other rig's) would otherwise predict
     # with the model's defaults for everything it does not name: refused instead.
     stray = sorted(k for k in rest if "." in k)
     if stray or not sections:
         raise ConfigError(f"{source}: " + (f"'{stray[0]}' is not a parameter of "
-                                           f"{NODE[rig]}" if stray else "no plant "
+                                           f"{entry.node_name}" if stray else "no plant "
                                            "parameters") + f": expected a {rig} plant "
                           f"parameter file (config/{rig}.yaml's layout)")
     build(cls, sections)
@@ -91,25 +90,37 @@ def predict(record: RigRecord, flat: Mapping[str, Any], label: str, source: str,
     ConfigError
         The parameters do not build the rig's model (wrong names, types, ranges).
     """
-    from rotor_base.paramspec import build
-    from rotor_plant.heli3dof.rig import HeliRigParams
-
     sections = plant_sections(record.rig, flat, source)
-    if record.rig == "trms":
-        from rotor_compose.calibration.trms import CHANNELS, TrmsCalibration, TrmsFitOptions
+    predictor = registry.served(record.rig, "predict", "bag_review --model")
+    pred: Prediction = predictor(record, flat, sections, label, source, segment)
+    return pred
 
-        cal = TrmsCalibration([record], flat, TrmsFitOptions(segment=segment))
-        pred = cal.predict(cal.nominal_values())[0]
-        out = np.full_like(pred, np.nan)
-        mask = cal.runs[0]["mask"]
-        out[mask] = pred[mask]
-        return Prediction(label, source, CHANNELS, ("rad", "rad", "rad/s", "rad/s"),
-                          record.t, record.y, out,
-                          f"segments of {segment:g} s from the smoothed measured state, "
-                          "start rates fitted per segment")
+
+def predict_trms(record: RigRecord, flat: Mapping[str, Any], sections: Mapping[str, Any],
+                 label: str, source: str, segment: float) -> Prediction:
+    """The TRMS's prediction (the registry's ``predict``): rotor_calibrate's segments."""
+    del sections
+    from rotor_compose.calibration.trms import CHANNELS, TrmsCalibration, TrmsFitOptions
+
+    cal = TrmsCalibration([record], flat, TrmsFitOptions(segment=segment))
+    pred = cal.predict(cal.nominal_values())[0]
+    out = np.full_like(pred, np.nan)
+    mask = cal.runs[0]["mask"]
+    out[mask] = pred[mask]
+    return Prediction(label, source, CHANNELS, ("rad", "rad", "rad/s", "rad/s"),
+                      record.t, record.y, out,
+                      f"segments of {segment:g} s from the smoothed measured state, "
+                      "start rates fitted per segment")
+
+
+def predict_heli(record: RigRecord, flat: Mapping[str, Any], sections: Mapping[str, Any],
+                 label: str, source: str, segment: float) -> Prediction:
+    """The helicopter's prediction (the registry's ``predict``)."""
+    del flat
+    from rotor_base.paramspec import build
     from rotor_compose.calibration.heli import CHANNELS as HELI_CHANNELS
     from rotor_compose.calibration.heli import predict as heli_predict
-    from rotor_plant.heli3dof.rig import true_p
+    from rotor_plant.heli3dof.rig import HeliRigParams, true_p
 
     base = build(HeliRigParams, sections)
     return Prediction(label, source, HELI_CHANNELS, ("rad", "rad", "rad"), record.t,
@@ -141,9 +152,13 @@ def fit_report(path: str, bag: BagContents, report: dict[str, Any],
     for rig, fig in report["rigs"].items():
         if "error" in fig or not (fig.get("excitation") or models):
             continue
+        node = registry.rig_entry(rig).node_name
         entry: dict[str, Any] = {"how": f"open loop in {args.segment:g} s segments from the "
                                  "measured state", "predictions": [], "problems": []}
         fig["fit"] = entry
+        if registry.rig_entry(rig).predict is None:
+            entry["error"] = f"not predicted: rig '{rig}' has no plant model prediction"
+            continue
         try:
             record = record_of(bag, layout.data_file(path), rig)
         except CalibrationDataError as err:
@@ -154,15 +169,15 @@ def fit_report(path: str, bag: BagContents, report: dict[str, Any],
         sources: list[tuple[str, str, Mapping[str, Any]]] = []
         stored = recorded_plant(bag, rig)
         if stored is None:
-            entry["problems"].append(f"no {NODE[rig]} parameters stored in the bag (a real "
+            entry["problems"].append(f"no {node} parameters stored in the bag (a real "
                                      "rig's driver stores none): give --model FILE")
         else:
-            sources.append(("recorded plant", f"{NODE[rig]} parameters stored in the bag",
+            sources.append(("recorded plant", f"{node} parameters stored in the bag",
                             stored))
         for m in models:
             # Each file checked before any model predicts (a typo is refused at once).
             try:
-                flat = load_ros_params(m, NODE[rig])
+                flat = load_ros_params(m, node)
                 plant_sections(rig, flat, m)
             except (ConfigError, OSError) as err:
                 raise BagError(f"--model {m}: {' '.join(str(err).split())}") from err

@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rotor_base import contract
+from rotor_base import contract, registry
 from rotor_base.errors import ConfigError
-from rotor_base.metrics import chatter_summary, tracking_summary
+from rotor_base.metrics import chatter_summary, contract_summary, tracking_summary
 from rotor_base.motors_held import MotorsHeld
 from rotor_base.paramspec import build, load_ros_params
 from rotor_base.protocols import (
@@ -52,9 +52,8 @@ from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.resources import default_config
 from rotor_base.scenarios import Scenario
 from rotor_compose.simulation import heli_loop, trms_loop
-from rotor_compose.simulation.engine import emulated_plant, run_lockstep
+from rotor_compose.simulation.engine import emulated_plant, plant_setup, run_lockstep
 from rotor_plant.heli3dof.rig import HeliReading, HeliRig
-from rotor_plant.trms.rig import TrmsReading, TrmsRig
 
 #: Columns of :attr:`SimResult.rows` for the TRMS, one row per sample: what the contract
 #: carries (encoders, tachometers, the command) and how the plant took the command.
@@ -133,46 +132,80 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
     ControllerOutputError
         An answer that is not a command at all.
     """
-    if rig not in ("trms", "heli3dof"):
-        raise ConfigError(f"rig '{rig}': expected trms or heli3dof")
+    entry = registry.rig_entry(rig)
     from rotor_compose.simulation.cli import scenario_for
 
     sc = scenario if isinstance(scenario, Scenario) else scenario_for(rig, scenario, duration)
     if isinstance(scenario, Scenario) and duration is not None:
         sc = Scenario(sc.name, sc.description, duration, sc.event_time, sc.plant,
                       sc.controller)
-    node = f"{rig}_node"
     flat = (dict(plant_params) if isinstance(plant_params, Mapping) else
-            load_ros_params(plant_params or default_config(f"{rig}.yaml"), node))
-    if rig == "heli3dof":
-        return _simulate_heli(controller, sc, seed, flat, reference)
-    plant = trms_loop.setup_plant(flat, sc, seed)
-    emulated, core = emulated_plant(plant, TrmsRig, TrmsReading)
-    context = ControllerContext(rig, contract.TRMS, 1.0 / plant.node.sensor_rate,
-                                tuple(emulated.voltage_limits), plant.encoder_zero, sc, seed)
-    law = build_controller(controller, context)
+            load_ros_params(plant_params or default_config(entry.params), entry.node_name))
+    run = registry.resolve(entry.simulate) if entry.simulate else simulate_contract
+    result: SimResult = run(controller, sc, seed, flat, reference, entry)
+    return result
+
+
+def contract_columns(rig: contract.RigContract, reading: Any) -> tuple[str, ...]:
+    """The columns of a run of any rig from the contract's signals: time, the reading's
+    angles and speeds, the command held (``voltage_<name>``) and how the plant took it.
+    The TRMS's are :data:`TRMS_COLUMNS`."""
+    return ("t", *reading.ANGLES, *reading.SPEEDS,
+            *(f"voltage_{n}" for n in rig.command_names), "saturated", "clamped", "rejected")
+
+
+@dataclass(frozen=True)
+class ContractRun:
+    """A run of any controller on any emulated rig, from the contract's signals.
+
+    Attributes
+    ----------
+    columns : tuple of str
+        :func:`contract_columns`.
+    rows : ndarray, shape (n, len(columns))
+    offsets : tuple of float
+        The encoder offsets the controller was told (the start pose's angles) [rad].
+    counters : dict
+        The plant's: ``rejected_length``, ``rejected_nonfinite``, ``watchdog_trips``,
+        ``clamped_commands``, ``unanswered_samples``.
+    """
+
+    columns: tuple[str, ...]
+    rows: NDArray[np.float64]
+    offsets: tuple[float, ...]
+    counters: dict[str, int]
+
+
+def run_contract(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                 flat: Mapping[str, Any], entry: registry.RigEntry) -> ContractRun:
+    """Run ``controller`` on the emulated rig of ``entry`` through ``sc``, in the lock-step
+    order, the plant taking each answer as the plant node takes ``motor_voltage``."""
+    kind = registry.resolve(entry.plant)
+    plant = plant_setup(kind, flat, sc, seed)
+    emulated, core = emulated_plant(plant, kind.rig, kind.reading)
     limits = tuple(emulated.voltage_limits)
+    offsets = tuple(float(z) for z in getattr(emulated, "encoder_zero",
+                                              np.zeros(len(kind.contract.encoder_joints))))
+    context = ControllerContext(entry.name, kind.contract, 1.0 / plant.node.sensor_rate,
+                                limits, offsets, sc, seed)
+    law = build_controller(controller, context)
+    columns = contract_columns(kind.contract, kind.reading)
     rows: list[tuple[float, ...]] = []
     counts = {"clamped_commands": 0, "unanswered_samples": 0}
-
     held_motors = MotorsHeld(plant.node.command_timeout)   # as law_node's shell does
 
-    def answer(t: float, r: TrmsReading) -> Sequence[float] | None:
+    def answer(t: float, r: Any) -> Sequence[float] | None:
         sample = as_sample(t, r)
         held_motors.before_answer(law, t)
         out = law.command_for(sample)
+        verdict = ""
         if out is None:
             counts["unanswered_samples"] += 1
-            held = emulated.voltage
-            rows.append((t, *sample.angles, *sample.speeds, *held,
-                         float(contract.at_limit(held, limits)), 0.0, 0.0))
-            return None
-        volts, _ = command_of(out, sample.t)
-        held_motors.answered(t)
-        verdict = core.command(list(volts))
-        clamped = verdict == "clamped"
-        counts["clamped_commands"] += clamped
-        rejected = verdict.startswith("rejected")
+        else:
+            volts, _ = command_of(out, sample.t)
+            held_motors.answered(t)
+            verdict = core.command(list(volts))
+            counts["clamped_commands"] += verdict == "clamped"
         # Saturated: the command the plant holds is at a limit, whoever clipped it (the law
         # or the plant): the rule of rig and bag_review, which see only the contract's
         # topics, so that the figure means the same in every tool. (A law's own flag is
@@ -180,18 +213,55 @@ def simulate(controller: ControllerFactory | Controller, rig: str = "trms",
         # and 28 % over DDS for the same run, as a new user saw.)
         held = emulated.voltage
         rows.append((t, *sample.angles, *sample.speeds, *held,
-                     float(contract.at_limit(held, limits)), float(clamped), float(rejected)))
+                     float(contract.at_limit(held, limits)), float(verdict == "clamped"),
+                     float(verdict.startswith("rejected"))))
         return None
 
     run_lockstep(core, emulated.read, answer)
-    run = np.array(rows, dtype=float).reshape(-1, len(TRMS_COLUMNS))
     c = core.counters
+    return ContractRun(columns, np.array(rows, dtype=float).reshape(-1, len(columns)), offsets,
+                       {"rejected_length": c.rejected_length,
+                        "rejected_nonfinite": c.rejected_nonfinite,
+                        "watchdog_trips": c.watchdog_trips, **counts})
+
+
+def contract_figures(run: ContractRun, rig: contract.RigContract) -> dict[str, Any]:
+    """:func:`rotor_base.metrics.contract_summary` of a run's rows: the angles plus the
+    offsets the controller was told, from the rig's zero."""
+    m, k = len(rig.encoder_joints), len(rig.command_names)
+    first_volt = run.columns.index(f"voltage_{rig.command_names[0]}")
+    rows = run.rows
+    return contract_summary(rows[:, 0], rows[:, 1:1 + m] + np.array(run.offsets),
+                            rows[:, first_volt:first_volt + k], rows[:, -3],
+                            rig.encoder_joints, rig.command_names)
+
+
+def simulate_contract(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                      flat: Mapping[str, Any], reference: ReferenceParams | None,
+                      entry: registry.RigEntry) -> SimResult:
+    """:func:`simulate` on a rig whose entry names no runner of its own: the contract's
+    rows and figures (:func:`contract_figures`)."""
+    if reference is not None:
+        raise ConfigError(f"rig '{entry.name}': a reference is for heli3dof")
+    run = run_contract(controller, sc, seed, flat, entry)
+    summary = {"scenario": sc.name, "seed": seed, **contract_figures(run, entry.contract),
+               **run.counters}
+    return SimResult(run.columns, run.rows, summary)
+
+
+def simulate_trms(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                  flat: Mapping[str, Any], reference: ReferenceParams | None,
+                  entry: registry.RigEntry) -> SimResult:
+    """:func:`simulate` on the TRMS: the contract's rows (:data:`TRMS_COLUMNS`) and the
+    regulation figures after the scenario's event, as ``rotor_sim trms`` gives them."""
+    if reference is not None:
+        raise ConfigError("rig 'trms': a reference is for heli3dof")
+    run = run_contract(controller, sc, seed, flat, entry)
+    rows = run.rows
     summary = {"scenario": sc.name, "seed": seed, **trms_loop.regulation_figures(
-                   plant.encoder_zero, sc.event_time, run[:, 0], run[:, 1:3], run[:, 5:7],
-                   run[:, 7]),
-               "rejected_length": c.rejected_length, "rejected_nonfinite": c.rejected_nonfinite,
-               "watchdog_trips": c.watchdog_trips, **counts}
-    return SimResult(TRMS_COLUMNS, run, summary)
+                   run.offsets, sc.event_time, rows[:, 0], rows[:, 1:3], rows[:, 5:7],
+                   rows[:, 7]), **run.counters}
+    return SimResult(TRMS_COLUMNS, rows, summary)
 
 
 def paper_reference() -> ReferenceParams:
@@ -201,10 +271,12 @@ def paper_reference() -> ReferenceParams:
     return build(MfcParams, load_ros_params(default_config("mfc.yaml"), "mfc_node")).reference
 
 
-def _simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
-                   flat: Mapping[str, Any], reference: ReferenceParams | None) -> SimResult:
+def simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
+                  flat: Mapping[str, Any], reference: ReferenceParams | None,
+                  entry: registry.RigEntry) -> SimResult:
     """:func:`simulate` on the helicopter: the reference built beside the controller, as
     the controller is told to build it, and the tracking figures against it."""
+    del entry                       # the registry's signature; the rig is known
     plant = heli_loop.setup_plant(flat, sc, seed)
     emulated, core = emulated_plant(plant, HeliRig, HeliReading)
     ref_params = reference if reference is not None else paper_reference()

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from rotor_base import registry
 from rotor_base.errors import ConfigError, ModelError
 from rotor_base.paramspec import load_ros_params
 from rotor_base.protocols import ControllerOutputError
@@ -33,9 +34,6 @@ from rotor_base.scenarios import Scenario, load_scenarios, pick
 from rotor_base.vocabulary import format_figures
 from rotor_compose.simulation import heli_loop, trms_loop
 from rotor_compose.simulation.heli_report import format_comparison, format_heli_summary
-
-DEFAULT_SCENARIO = {"trms": "pitch_disturbance", "heli3dof": "nominal"}
-SCENARIO_FILE = {"trms": "trms_scenarios.yaml", "heli3dof": "heli3dof_scenarios.yaml"}
 
 
 def format_summary(title: str, s: dict) -> str:
@@ -46,9 +44,14 @@ def format_summary(title: str, s: dict) -> str:
 
 def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     """The arguments ``rotor_sim`` and ``rig`` share: what to run, with which files."""
-    ap.add_argument("rig", choices=["trms", "heli3dof"], help="which rig")
-    ap.add_argument("--scenario", help="scenario name from config/<rig>_scenarios.yaml "
-                    "(default: pitch_disturbance for trms, nominal for heli3dof)")
+    try:
+        names = registry.rig_names()
+    except registry.RegistryError as err:
+        ap.error(str(err))
+    ap.add_argument("rig", choices=names, help="which rig (rotor_base/registry.py)")
+    ap.add_argument("--scenario", help="scenario name from the rig's scenarios file, "
+                    "config/<rig>_scenarios.yaml (default: pitch_disturbance for trms, "
+                    "nominal for heli3dof)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
     ap.add_argument("--params-file", help="plant parameters (default config/<rig>.yaml)")
@@ -63,9 +66,16 @@ def add_run_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def scenario_for(rig: str, name: str | None, duration: float | None) -> Scenario:
-    """The named scenario of a rig (its default when ``name`` is None)."""
-    return pick(load_scenarios(default_config(SCENARIO_FILE[rig])),
-                name or DEFAULT_SCENARIO[rig], duration)
+    """The named scenario of a rig (its default when ``name`` is None).
+
+    Raises
+    ------
+    ConfigError
+        An unknown rig or scenario.
+    """
+    entry = registry.rig_entry(rig)
+    return pick(load_scenarios(default_config(entry.scenarios)),
+                name or entry.default_scenario, duration)
 
 
 def heli_setup(args: argparse.Namespace, scenario: Scenario,
@@ -78,7 +88,8 @@ def heli_setup(args: argparse.Namespace, scenario: Scenario,
         scenario, args.seed, adaptation)
 
 
-def _run_trms(args: argparse.Namespace, scenario: Scenario) -> None:
+def run_trms(args: argparse.Namespace, scenario: Scenario) -> None:
+    """``rotor_sim trms``: our TSMC's own loop (compiled where it covers the run)."""
     setup = trms_loop.setup_run(
         load_ros_params(args.params_file or default_config("trms.yaml"), "trms_node"),
         load_ros_params(args.controller_params or default_config("tsmc.yaml"), "tsmc_node"),
@@ -126,7 +137,8 @@ def _run_any(args: argparse.Namespace, scenario: Scenario) -> None:
         *(f"  controller: {line}" for line in summary["controller_faults"])]))
 
 
-def _run_heli(args: argparse.Namespace, scenario: Scenario) -> None:
+def run_heli(args: argparse.Namespace, scenario: Scenario) -> None:
+    """``rotor_sim heli3dof``: our MFC and identifier's own loop."""
     schemes = heli_loop.ADAPTATIONS if args.compare else (args.adaptation,)
     summaries: list[dict[str, Any]] = []
     run = np.zeros((0, len(heli_loop.COLUMNS)))
@@ -253,8 +265,8 @@ def main(argv: Sequence[str] | None = None) -> None:
             ap.error("--runs is for trms (and not with --compare)")
         if args.runs < 1:
             ap.error(f"--runs {args.runs}: expected >= 1")
-    if args.rig == "trms" and (args.compare or args.adaptation != "none"
-                               or args.identifier_params):
+    if args.rig != "heli3dof" and (args.compare or args.adaptation != "none"
+                                   or args.identifier_params):
         ap.error("--adaptation, --compare and --identifier-params are for heli3dof")
     if args.controller and (args.controller_params or args.adaptation != "none"
                             or args.compare or args.identifier_params):
@@ -271,7 +283,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args.controller:
             _run_any(args, scenario)
             return
-        (_run_heli if args.rig == "heli3dof" else _run_trms)(args, scenario)
+        law = registry.rig_entry(args.rig).default_law()
+        if law.offline is None:     # the law's controller through the user's door
+            args.controller = law.controller
+            _run_any(args, scenario)
+            return
+        registry.resolve(law.offline)(args, scenario)
     except (ConfigError, ModelError) as err:
         sys.stderr.write(f"rotor_sim: {err}\n")
         sys.exit(2)

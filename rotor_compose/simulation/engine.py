@@ -4,15 +4,20 @@ between the objects' path and the compiled loop."""
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
 
 from rotor_base.errors import ConfigError
 from rotor_base.jit import JIT
+from rotor_base.paramspec import build, split_params
+from rotor_base.rt_sched import without_sched
+from rotor_base.scenarios import Scenario
 from rotor_base.stamps import stamp_ns, stamp_seconds
 from rotor_plant.plant_core import PlantCore, core_for
+from rotor_plant.plant_params import PlantNodeParams
 
 R = TypeVar("R")
 
@@ -67,6 +72,37 @@ def compiled_gaps(setup: Any) -> list[str]:
 def compiled_covers(setup: Any) -> bool:
     """Whether a compiled loop reproduces the run ``setup`` (see :func:`compiled_gaps`)."""
     return not compiled_gaps(setup)
+
+
+@dataclass(frozen=True)
+class PlantSetup:
+    """The emulated plant of one run, as a plant node builds it, whatever the controller.
+
+    Attributes
+    ----------
+    node : PlantNodeParams
+    rig : object
+        The rig's parameters (a ``PlantKind.params`` instance).
+    scenario : Scenario
+    plant_flat : mapping
+        The flat parameters the run's plant node would be given.
+    """
+
+    node: PlantNodeParams
+    rig: Any
+    scenario: Scenario
+    plant_flat: Mapping[str, Any]
+
+
+def plant_setup(kind: Any, plant_flat: Mapping[str, Any], scenario: Scenario, seed: int
+                ) -> PlantSetup:
+    """The plant file of a rig (``kind``, a ``rotor_plant.emulated.PlantKind``), the
+    scenario's plant overrides and the seed, validated."""
+    flat = {**without_sched(plant_flat), **scenario.plant, "seed": seed,
+            "stop_after": scenario.duration}
+    rig_flat, node_flat = split_params(kind.params, flat)
+    return PlantSetup(build(PlantNodeParams, node_flat), build(kind.params, rig_flat),
+                      scenario, flat)
 
 
 def emulated_plant(setup: Any, rig_cls: Any, reading_cls: Any) -> tuple[Any, PlantCore]:

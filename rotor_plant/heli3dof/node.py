@@ -14,21 +14,14 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from rotor_base import contract
-from rotor_driver.kit import Sample
-from rotor_plant.heli3dof.rig import HeliReading, HeliRig, HeliRigParams
+from rotor_plant.heli3dof.rig import PLANT
 from rotor_plant.plant_node import PlantNode
 from rotor_ros.runner import run_node
 
 
-def _sample(r: HeliReading, stamp_ns: int) -> Sample:
-    return Sample(stamp_ns, (r.elevation, r.pitch, r.travel))
-
-
 def make_node() -> PlantNode:
     """The helicopter plant node (parameters from the command line / params file)."""
-    return PlantNode("heli3dof_node", contract.HELI3DOF, HeliRigParams, HeliRig, HeliReading,
-                     _sample)
+    return PlantNode(PLANT)
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -18,10 +18,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from rotor_base import contract
 from rotor_base.errors import ConfigError
 from rotor_base.faults import FaultParams
 from rotor_base.paramspec import spec
 from rotor_base.protocols import check_arity
+from rotor_plant.emulated import PlantKind
 from rotor_plant.heli3dof.kernels import advance_k, derivative_k
 from rotor_plant.heli3dof.model import HeliConstants, derive_p
 from rotor_plant.plant_params import check_pulses
@@ -228,3 +230,8 @@ class HeliRig:
         x = self.x
         return HeliReading(self.t, quantise(float(x[0]), q[0]), quantise(float(x[2]), q[1]),
                            quantise(float(x[4]), q[2]))
+
+
+#: The emulated helicopter, for its plant node and the offline loops (the registry's
+#: ``plant``).
+PLANT = PlantKind("heli3dof_node", contract.HELI3DOF, HeliRigParams, HeliRig, HeliReading)

@@ -12,21 +12,14 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
-from rotor_base import contract
-from rotor_driver.kit import Sample
 from rotor_plant.plant_node import PlantNode
-from rotor_plant.trms.rig import TrmsReading, TrmsRig, TrmsRigParams
+from rotor_plant.trms.rig import PLANT
 from rotor_ros.runner import run_node
-
-
-def _sample(r: TrmsReading, stamp_ns: int) -> Sample:
-    return Sample(stamp_ns, (r.pitch, r.yaw), (r.main_speed, r.tail_speed))
 
 
 def make_node() -> PlantNode:
     """The TRMS plant node (parameters from the command line / params file)."""
-    return PlantNode("trms_node", contract.TRMS, TrmsRigParams, TrmsRig, TrmsReading,
-                     _sample)
+    return PlantNode(PLANT)
 
 
 def main(args: Sequence[str] | None = None) -> None:

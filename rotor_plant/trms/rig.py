@@ -14,9 +14,11 @@ from typing import ClassVar
 
 import numpy as np
 
+from rotor_base import contract
 from rotor_base.faults import FaultParams
 from rotor_base.paramspec import spec
 from rotor_base.protocols import check_arity
+from rotor_plant.emulated import PlantKind
 from rotor_plant.plant_params import check_pulses
 from rotor_plant.sensing import pulse_torque, quantise
 from rotor_plant.trms.dc_motor import MotorParams, pack_motor
@@ -232,3 +234,7 @@ class TrmsRig:
         """Model (pitch, yaw) [rad] at which the encoders read zero."""
         return self._zero
 
+
+#: The emulated TRMS, for its plant node and the offline loops (the registry's
+#: ``plant``).
+PLANT = PlantKind("trms_node", contract.TRMS, TrmsRigParams, TrmsRig, TrmsReading)

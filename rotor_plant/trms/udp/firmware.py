@@ -42,8 +42,7 @@ from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, load_ros_params, split_params
 from rotor_base.resources import default_config
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
-from rotor_driver.kit import Sample
-from rotor_plant.emulated import EmulatedHardware
+from rotor_plant.emulated import EmulatedHardware, reading_sample
 from rotor_plant.plant_core import core_for
 from rotor_plant.plant_params import PlantNodeParams
 from rotor_plant.trms.rig import TrmsReading, TrmsRig, TrmsRigParams
@@ -333,12 +332,7 @@ def make_hardware(flat: dict[str, Any]) -> tuple[EmulatedHardware, int]:
     core = core_for(rig, 2, node.sensor_rate, node.plant_rate, node.command_timeout, 0.0,
                     rig_params.faults, node.seed, TrmsReading)
 
-    return EmulatedHardware(core, trms_sample, rig.voltage_limits), sched.realtime_priority
-
-
-def trms_sample(r: TrmsReading, stamp: int) -> Sample:
-    """A TRMS reading as a sample (encoders pitch, yaw; tachometers main, tail)."""
-    return Sample(stamp, (r.pitch, r.yaw), (r.main_speed, r.tail_speed))
+    return EmulatedHardware(core, reading_sample, rig.voltage_limits), sched.realtime_priority
 
 
 def _parser() -> argparse.ArgumentParser:
