@@ -2,41 +2,43 @@
 the identifier (ROS 2 distro users).
 
     ros2 launch rotor_plant heli3dof.launch.py [mode:=lockstep] \
-        [adaptation:=integral_disturbance]
+        [adaptation:=integral_disturbance] [scenario:=paper_comparison] [seed:=0]
 
-The same graph as ``rig heli3dof``: separate processes in the /heli3dof
-namespace with the shipped parameter files. ``adaptation:=none`` (default)
-runs no identifier and the controller keeps its nominal model.
+The graph ``rig heli3dof`` starts, built by rig's own code
+(``rotor_compose.bringup.launch_graph``): separate processes in the /heli3dof namespace,
+the shipped parameter files, the scenario's settings and the time mode's (in lock-step
+with an identifier, the controller waits for its verdict on each sample).
+``adaptation:=none`` (default) runs no identifier and the controller keeps its nominal
+model. Unlike rig's run it does not end by itself: stop it with Ctrl-C.
 """
 
-from pathlib import Path
-
-from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import LaunchConfigurationNotEquals
-from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch_ros.actions import Node
 
-from launch import LaunchDescription
+from launch import LaunchContext, LaunchDescription
+
+
+def _nodes(context: LaunchContext) -> list[Node]:
+    from rotor_compose.bringup.launch_graph import launch_nodes
+
+    cfg = context.launch_configurations
+    return [Node(package="rotor_plant", executable=n.executable, namespace=n.namespace,
+                 parameters=[*([n.params_file] if n.params_file else []), n.parameters],
+                 output="screen")
+            for n in launch_nodes("heli3dof", cfg["mode"], cfg["scenario"] or None,
+                                  int(cfg["seed"]), cfg["adaptation"])]
 
 
 def generate_launch_description() -> LaunchDescription:
-    config = Path(get_package_share_directory("rotor_plant")) / "config"
-    mode = LaunchConfiguration("mode")
-    adaptation = LaunchConfiguration("adaptation")
-    adaptive = PythonExpression(["'", adaptation, "' != 'none'"])
     return LaunchDescription([
         DeclareLaunchArgument("mode", default_value="realtime",
                               description="plant time mode: realtime or lockstep"),
         DeclareLaunchArgument("adaptation", default_value="none",
                               description="none, differential, integral or "
                               "integral_disturbance"),
-        Node(package="rotor_plant", executable="heli3dof_node", namespace="heli3dof",
-             parameters=[str(config / "heli3dof.yaml"), {"mode": mode}], output="screen"),
-        Node(package="rotor_plant", executable="mfc_node", namespace="heli3dof",
-             parameters=[str(config / "mfc.yaml"), {"adaptation": adaptive}],
-             output="screen"),
-        Node(package="rotor_plant", executable="rls_node", namespace="heli3dof",
-             parameters=[str(config / "rls.yaml"), {"form": adaptation}], output="screen",
-             condition=LaunchConfigurationNotEquals("adaptation", "none")),
+        DeclareLaunchArgument("scenario", default_value="",
+                              description="a scenario of config/heli3dof_scenarios.yaml "
+                              "(default rig's, nominal)"),
+        DeclareLaunchArgument("seed", default_value="0", description="sensor noise seed"),
+        OpaqueFunction(function=_nodes),
     ])

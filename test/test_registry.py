@@ -119,6 +119,11 @@ def test_a_tool_says_in_one_line_what_a_rig_does_not_serve(toy) -> None:
     assert res.returncode == 2
     assert "invalid choice: 'toy'" in res.stderr
     assert "toy" not in calibrate.calibrated_rigs()
+    from rotor_compose.bringup import cli as rig
+
+    res = run_cli(rig.main, "toy", "--scorecard")
+    assert res.returncode == 2
+    assert "rig 'toy' has none of (scorecards: heli3dof, trms)" in res.stderr
 
 
 def test_the_toy_runs_offline_from_the_registry_alone(toy) -> None:

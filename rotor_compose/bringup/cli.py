@@ -389,8 +389,11 @@ def main(argv: Sequence[str] | None = None) -> None:
 def _scorecard(ap: argparse.ArgumentParser, args: argparse.Namespace,
                controllers: list[str]) -> None:
     """``rig RIG --scorecard``: the table on stdout (JSON with --json)."""
-    from rotor_compose.bringup.scorecard import format_table, run_scorecard
+    from rotor_compose.bringup.scorecard import RIGS, format_table, run_scorecard
 
+    if args.rig not in RIGS:
+        ap.error(f"--scorecard grades against our controllers on their standard scenarios, "
+                 f"which rig '{args.rig}' has none of (scorecards: {', '.join(sorted(RIGS))})")
     if args.mode == "realtime" or args.bag or args.csv or args.foxglove is not None:
         ap.error("--scorecard runs in lock-step and writes its own bags and tables to --out "
                  "(no --mode, --bag, --csv or --foxglove)")

@@ -229,16 +229,16 @@ def run_graph(graph: Graph, mode: str, env: dict[str, str],
             session.close()
 
 
-def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: MonitorSession,
-         procs: dict[str, subprocess.Popen[bytes]], guard: HangGuard
-         ) -> tuple[np.ndarray, dict[str, Any]]:
-    monitor = session.monitor
-    monitor.pairing.lockstep = mode == "lockstep"
-    # The plant starts only once the monitor (and any identifier) is matched too:
-    # they must see sample 0.
-    waiters = [monitor.get_fully_qualified_name(), *(n.fqn for n in graph.others if n.fqn)]
-    graph.plant.overrides.update({"mode": mode, "stop_after": graph.duration,
-                                  "wait_for_controller": True})
+def set_mode(graph: Graph, mode: str) -> None:
+    """Give the graph's nodes the settings of the time mode ``mode``: what ``rig`` and the
+    launch files both start (:mod:`rotor_compose.bringup.launch_graph`). The plant runs in
+    ``mode`` and waits for its controller; in lock-step it outwaits a starved node.
+
+    Not here, since only ``rig``'s run has them: the run's bound (``stop_after``) and the
+    waits for rig's monitor and recorder (``await_subscribers``, ``await_clock``,
+    ``lockstep_acked``).
+    """
+    graph.plant.overrides.update({"mode": mode, "wait_for_controller": True})
     if mode == "lockstep" and graph.plant.params_file is not None:
         # A plant that advances without the answer (lockstep_timeout) takes the late
         # answer as the next sample's: every later command is one sample late. A node
@@ -247,6 +247,18 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             "lockstep_timeout", PlantNodeParams().lockstep_timeout))
         graph.plant.overrides["lockstep_timeout"] = max(
             own, LOCKSTEP_PATIENCE, graph.plant.overrides.get("lockstep_timeout", 0.0))
+
+
+def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: MonitorSession,
+         procs: dict[str, subprocess.Popen[bytes]], guard: HangGuard
+         ) -> tuple[np.ndarray, dict[str, Any]]:
+    monitor = session.monitor
+    monitor.pairing.lockstep = mode == "lockstep"
+    # The plant starts only once the monitor (and any identifier) is matched too:
+    # they must see sample 0.
+    waiters = [monitor.get_fully_qualified_name(), *(n.fqn for n in graph.others if n.fqn)]
+    set_mode(graph, mode)
+    graph.plant.overrides["stop_after"] = graph.duration    # rig's run is bounded
     out = subprocess.DEVNULL if log is None else log
 
     def start(n: NodeProc) -> subprocess.Popen[bytes]:
