@@ -265,6 +265,51 @@ def _fit_panels(axes: Sequence[Any], predictions: Sequence[Prediction]) -> None:
                       loc="left")
 
 
+def _trms_panels(axes: Any, s: RunSeries, c: Sequence[str]) -> None:
+    """The TRMS's run panels: pitch and yaw about hover, the voltages, the sliding
+    variables (TSMC's only)."""
+    for ax, name, colour in ((axes[0], "pitch", c[0]), (axes[1], "yaw", c[1])):
+        _band(ax)
+        ax.plot(s.t, s.errors[name], color=colour, lw=1.0, label=f"{name} about hover")
+        ax.set_ylabel(f"{name} - hover [rad]")
+    _voltage_panel(axes[2], s, c[2:4])
+    axes[2].set_title(f"raw (faint) and {SMOOTH_S * 1000:g} ms moving average",
+                      fontsize="small", loc="left")
+    if s.sliding:
+        for (name, v), colour in zip(s.sliding.items(), c[4:6], strict=False):
+            axes[3].plot(s.t, v, color=colour, lw=0.8, label=name)
+        axes[3].axhline(0.0, color="k", lw=0.6)
+        axes[3].set_ylabel("s = Cᵀ(x - x*) [-]")
+        axes[3].set_title("sliding variables (C: orthonormal, mixed rad and rad/s)",
+                          fontsize="small", loc="left")
+
+
+def _heli_panels(axes: Any, s: RunSeries, c: Sequence[str]) -> None:
+    """The helicopter's run panels: elevation and travel with the reference model, the
+    voltages, the errors, the estimates (with the identifier)."""
+    has_est = bool(s.estimates)
+    for ax, name, colour in ((axes[0], "elevation", c[0]), (axes[1], "travel", c[1])):
+        ax.plot(s.t, s.outputs[name], color=colour, lw=1.0, label=name)
+        ax.plot(s.t, s.references[name], color="k", ls=":", lw=1.2,
+                label="reference model")
+        ax.set_ylabel(f"{name} [rad]")
+    _voltage_panel(axes[2], s, c[2:4])
+    _band(axes[3])
+    for (name, e), colour in zip(s.errors.items(), c[:2], strict=False):
+        axes[3].plot(s.t, e, color=colour, lw=0.8, label=f"{name} error")
+    axes[3].set_ylabel("reference - output [rad]")
+    if has_est:
+        ax = axes[4]
+        for name, colour in (("p1", c[4]), ("p11", c[5]), ("p13", c[6])):
+            if name in s.estimates:
+                ax.plot(s.t_est, s.estimates[name], color=colour, lw=1.0,
+                        label=f"{name} estimate")
+                for b in s.bounds.get(name, ()) if name == "p1" else ():
+                    ax.axhline(b, color=colour, ls=":", lw=1.0)
+        ax.set_ylabel("estimate [-]")
+        ax.set_title("p1 with its bounds (22) dotted", fontsize="small", loc="left")
+
+
 def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
              predictions: Sequence[Prediction] = ()) -> None:
     """Draw every recognised rig of the bag into one PNG.
@@ -289,42 +334,7 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
     n_panels = n_run + n_fit
     fig, axes = plt.subplots(n_panels, 1, figsize=(11, 2.4 * n_panels + 0.8), sharex=True)
     c = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    if rig == "trms":
-        for ax, name, colour in ((axes[0], "pitch", c[0]), (axes[1], "yaw", c[1])):
-            _band(ax)
-            ax.plot(s.t, s.errors[name], color=colour, lw=1.0, label=f"{name} about hover")
-            ax.set_ylabel(f"{name} - hover [rad]")
-        _voltage_panel(axes[2], s, c[2:4])
-        axes[2].set_title(f"raw (faint) and {SMOOTH_S * 1000:g} ms moving average",
-                          fontsize="small", loc="left")
-        if s.sliding:
-            for (name, v), colour in zip(s.sliding.items(), c[4:6], strict=False):
-                axes[3].plot(s.t, v, color=colour, lw=0.8, label=name)
-            axes[3].axhline(0.0, color="k", lw=0.6)
-            axes[3].set_ylabel("s = Cᵀ(x - x*) [-]")
-            axes[3].set_title("sliding variables (C: orthonormal, mixed rad and rad/s)",
-                              fontsize="small", loc="left")
-    else:
-        for ax, name, colour in ((axes[0], "elevation", c[0]), (axes[1], "travel", c[1])):
-            ax.plot(s.t, s.outputs[name], color=colour, lw=1.0, label=name)
-            ax.plot(s.t, s.references[name], color="k", ls=":", lw=1.2,
-                    label="reference model")
-            ax.set_ylabel(f"{name} [rad]")
-        _voltage_panel(axes[2], s, c[2:4])
-        _band(axes[3])
-        for (name, e), colour in zip(s.errors.items(), c[:2], strict=False):
-            axes[3].plot(s.t, e, color=colour, lw=0.8, label=f"{name} error")
-        axes[3].set_ylabel("reference - output [rad]")
-        if has_est:
-            ax = axes[4]
-            for name, colour in (("p1", c[4]), ("p11", c[5]), ("p13", c[6])):
-                if name in s.estimates:
-                    ax.plot(s.t_est, s.estimates[name], color=colour, lw=1.0,
-                            label=f"{name} estimate")
-                    for b in s.bounds.get(name, ()) if name == "p1" else ():
-                        ax.axhline(b, color=colour, ls=":", lw=1.0)
-            ax.set_ylabel("estimate [-]")
-            ax.set_title("p1 with its bounds (22) dotted", fontsize="small", loc="left")
+    (_trms_panels if rig == "trms" else _heli_panels)(axes, s, c)
     ex = fig_data.get("excitation")
     if ex:                      # identification: the test signal's window on the voltages
         end = min(ex["end"], float(s.t[-1])) if len(s.t) else ex["end"]

@@ -354,7 +354,6 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
     bags: list[BagContents] = []
     reports: list[dict[str, Any]] = []
     predictions: list[list[Prediction]] = []
-    written: list[str] = []
     try:
         budget = budget_of(args)
         for path in args.bags:
@@ -362,18 +361,7 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
             bags.append(bag)
             reports.append(review(bag))
             predictions.append(extend(path, bag, reports[-1], args) if extend else [])
-        if args.plot:
-            from rotor_bag.plot import plot_compare, plot_run
-            if len(bags) == 1:
-                plot_run(bags[0], reports[0], Path(args.plot), predictions[0])
-            else:
-                plot_compare(bags, reports, [Path(p).name for p in args.bags], Path(args.plot))
-            written.append(f"{args.plot} (plot)")
-        if args.csv:
-            for path, bag in zip(args.bags, bags, strict=True):
-                out = Path(args.csv) if len(bags) == 1 else Path(args.csv) / Path(path).stem
-                files = export_csv(bag, out)
-                written.append(f"{len(files)} CSV files in {out}/ (one per topic)")
+        written = _write_files(args, bags, reports, predictions)
     except BagError as err:
         sys.stderr.write(f"{prog}: {err}\n")
         sys.exit(EXIT_BAD_BAG)
@@ -389,8 +377,34 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
         sys.stdout.write(format_comparison(args.bags, reports) + "\n")
     for text in written:
         sys.stderr.write(f"{prog}: wrote {text}\n")
+    if _say_partial(args.bags, bags, prog):
+        sys.exit(EXIT_INCOMPLETE)
+
+
+def _write_files(args: argparse.Namespace, bags: list[BagContents],
+                 reports: list[dict[str, Any]], predictions: list[list[Prediction]]
+                 ) -> list[str]:
+    """The plot and the CSV files asked for; what was written, in words."""
+    written = []
+    if args.plot:
+        from rotor_bag.plot import plot_compare, plot_run
+        if len(bags) == 1:
+            plot_run(bags[0], reports[0], Path(args.plot), predictions[0])
+        else:
+            plot_compare(bags, reports, [Path(p).name for p in args.bags], Path(args.plot))
+        written.append(f"{args.plot} (plot)")
+    if args.csv:
+        for path, bag in zip(args.bags, bags, strict=True):
+            out = Path(args.csv) if len(bags) == 1 else Path(args.csv) / Path(path).stem
+            files = export_csv(bag, out)
+            written.append(f"{len(files)} CSV files in {out}/ (one per topic)")
+    return written
+
+
+def _say_partial(paths: Sequence[str], bags: list[BagContents], prog: str) -> bool:
+    """Say which bags were read only in part; whether any was."""
     partial = False
-    for path, bag in zip(args.bags, bags, strict=True):
+    for path, bag in zip(paths, bags, strict=True):
         if bag.undecodable:
             counts = ", ".join(f"{t} {n}" for t, n in sorted(bag.skipped.items()))
             sys.stderr.write(f"{prog}: {path}: {bag.undecodable} messages do not decode "
@@ -399,8 +413,7 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
             sys.stderr.write(f"{prog}: {path} is incomplete: {bag.problem}; "
                              "figures cover what was read\n")
         partial = partial or bool(bag.undecodable) or not bag.complete
-    if partial:
-        sys.exit(EXIT_INCOMPLETE)
+    return partial
 
 
 if __name__ == "__main__":

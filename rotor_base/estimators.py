@@ -168,7 +168,7 @@ def steady_state_gain(F: ArrayLike, H: ArrayLike, Q: ArrayLike, R: ArrayLike) ->
 
 
 @njit
-def observer_step_k(F: Array, G: Array, H: Array, K: Array, x: Array, u: Array,
+def observer_step_k(F: Array, G: Array, H: Array, K: Array, x: Array, u: Array,  # noqa: PLR0913, PLR0917 (a numba kernel: flat arrays)
                     y: Array, steps: int, tmp: Array) -> None:
     """``x`` (n,) <- ``x- + K (y - H x-)``, ``x-``: ``steps`` times ``x <- F x + G u``.
 

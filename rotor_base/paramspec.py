@@ -175,14 +175,16 @@ def check_value(info: ParamInfo, value: Any) -> Any:
             raise bad
         value = tuple(float(v) for v in value)
         numbers = list(value)
-    for v in numbers:
-        if not math.isfinite(v):
-            raise bad
-        if info.low is not None and (v < info.low or (info.low_open and v <= info.low)):
-            raise bad
-        if info.high is not None and v > info.high:
-            raise bad
+    if not all(_in_range(info, v) for v in numbers):
+        raise bad
     return value
+
+
+def _in_range(info: ParamInfo, v: float) -> bool:
+    """Finite and within the parameter's range."""
+    return (math.isfinite(v)
+            and (info.low is None or (v > info.low if info.low_open else v >= info.low))
+            and (info.high is None or v <= info.high))
 
 
 def build(cls: type[T], flat: Mapping[str, Any], prefix: str = "", *,

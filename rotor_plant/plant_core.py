@@ -180,7 +180,7 @@ class PlantCore:
             self.take_sample(on_sample)
 
 
-def core_for(rig: Rig, n_inputs: int, sensor_rate: float, plant_rate: float,
+def core_for(rig: Rig, n_inputs: int, sensor_rate: float, plant_rate: float,  # noqa: PLR0913, PLR0917 (a node's parameters, each named)
              command_timeout: float, stop_after: float, faults: FaultParams, seed: int,
              reading_cls: Any) -> PlantCore:
     """The plant core of a node or an offline run, with its fault injector.

@@ -233,8 +233,8 @@ def graph_builder(entry: registry.RigEntry, law: registry.LawEntry | None,
     return builder
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    """Entry point of ``rig``."""
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``rig``."""
     ap = argparse.ArgumentParser(prog="rig", description=__doc__.split("\n\n")[0],
                                  epilog="The figures, their names and definitions: "
                                  "docs/figures.md. Exit codes: 0 the run as asked; 1 it "
@@ -279,20 +279,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--foxglove", metavar="PORT", type=int, nargs="?", const=8765,
                     help="serve the run live to Foxglove (foxglove_bridge) on "
                     "ws://127.0.0.1:PORT (default 8765); layout: config/foxglove_layout.json")
-    args = ap.parse_args(argv)
-    if args.bag and Path(args.bag).exists() and not args.overwrite:
-        sys.stderr.write(f"rig: bag '{args.bag}' exists (pass --overwrite to replace it)\n")
-        sys.exit(2)
-    if args.rig != "heli3dof" and (args.adaptation != "none" or args.identifier_params):
-        ap.error("--adaptation and --identifier-params are for heli3dof")
-    controllers = args.controller or []
-    if args.scorecard:
-        _scorecard(ap, args, controllers)
-        return
-    if len(controllers) > 1:
-        ap.error("one --controller per run (several go with --scorecard)")
-    args.mode = args.mode or "realtime"
-    args.controller = controllers[0] if controllers else None
+    return ap
+
+
+def _graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
+    """The run's graph from the command line, its recorder and live view included
+    (exit 2 on a bad rig, scenario, file or controller)."""
     try:
         entry = registry.rig_entry(args.rig)
         law = None if args.controller else entry.default_law()
@@ -311,7 +303,13 @@ def main(argv: Sequence[str] | None = None) -> None:
                                         {"port": args.foxglove}))
         sys.stderr.write(f"rig: live view on ws://127.0.0.1:{args.foxglove} (Foxglove, "
                          "layout config/foxglove_layout.json)\n")
-    columns = graph.columns
+    return graph, summarize, text
+
+
+def _run_logged(args: argparse.Namespace, graph: Graph
+                ) -> tuple[np.ndarray, dict[str, Any], _NodesSaid]:
+    """Run the graph, the nodes' output kept; exit 1 when there is nothing to summarise,
+    2 on a controller that cannot start, 130 when interrupted."""
     # The nodes' output goes to --log, or else to a file of rig's own, whose end rig shows
     # when the run fails (a law's traceback, a node refusing to start) and which it
     # removes at exit: a node's last words are never lost to /dev/null.
@@ -350,10 +348,12 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stderr.write(f"rig: no closed-loop samples were seen over DDS{waited} ({info})\n")
         said()
         sys.exit(1)
-    summary = {**summarize(rows), **info}
-    if args.controller:
-        summary["controller_faults"] = misbehaviour(info)
-    emit_run(args, summary, rows, columns, lambda: text(summary, info), prog="rig")
+    return rows, info, said
+
+
+def _report_recording(args: argparse.Namespace, graph: Graph, info: dict[str, Any]
+                      ) -> list[str]:
+    """Say whether the bag holds the run; return what it lacks."""
     recorder_code = info["exit_codes"].get("recorder", 0)
     gaps = (recording_gaps(args.bag, info["plant_stream"], graph.namespace, args.mode)
             if args.bag and recorder_code in (0, -2) else [])
@@ -369,6 +369,33 @@ def main(argv: Sequence[str] | None = None) -> None:
                else "it refused to start" if recorder_code == 2 else f"exit {recorder_code}")
         sys.stderr.write(f"rig: the recording FAILED: {why}; {args.bag} holds at most what "
                          f"reached the disk (the recorder's line is in --log)\n")
+    return gaps
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Entry point of ``rig``."""
+    ap = parser()
+    args = ap.parse_args(argv)
+    if args.bag and Path(args.bag).exists() and not args.overwrite:
+        sys.stderr.write(f"rig: bag '{args.bag}' exists (pass --overwrite to replace it)\n")
+        sys.exit(2)
+    if args.rig != "heli3dof" and (args.adaptation != "none" or args.identifier_params):
+        ap.error("--adaptation and --identifier-params are for heli3dof")
+    controllers = args.controller or []
+    if args.scorecard:
+        _scorecard(ap, args, controllers)
+        return
+    if len(controllers) > 1:
+        ap.error("one --controller per run (several go with --scorecard)")
+    args.mode = args.mode or "realtime"
+    args.controller = controllers[0] if controllers else None
+    graph, summarize, text = _graph(args)
+    rows, info, said = _run_logged(args, graph)
+    summary = {**summarize(rows), **info}
+    if args.controller:
+        summary["controller_faults"] = misbehaviour(info)
+    emit_run(args, summary, rows, graph.columns, lambda: text(summary, info), prog="rig")
+    gaps = _report_recording(args, graph, info)
     if args.log:
         sys.stderr.write(f"rig: wrote the nodes' output to {args.log}\n")
     waits = {k: info.get(k, 0) for k in ("lockstep_timeouts", "estimate_waits_timed_out")}

@@ -249,6 +249,71 @@ def set_mode(graph: Graph, mode: str) -> None:
             own, LOCKSTEP_PATIENCE, graph.plant.overrides.get("lockstep_timeout", 0.0))
 
 
+def _rig_waits(graph: Graph, waiters: list[str], recorder: str | None, mode: str) -> None:
+    """What only rig's run makes the plant wait for: its monitor, the identifier and the
+    recorder to subscribe, and in lock-step the recorder's clock and acknowledgements."""
+    graph.plant.overrides["await_subscribers"] = ",".join(waiters)
+    if recorder is not None and mode == "lockstep":
+        # /clock appears with the plant: without this its first samples miss the bag.
+        graph.plant.overrides["await_clock"] = recorder
+        # The plant waits for its readers' acknowledgements before it outruns its
+        # writers' history, so that the bag holds every sample (lockstep_acked;
+        # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
+        # 6-8 lacked 4573 and 987 samples (docs/recording.md).
+        graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
+
+
+def _watch(session: MonitorSession, procs: dict[str, subprocess.Popen[bytes]],
+           plant: subprocess.Popen[bytes], deadline: float, mode: str, guard: HangGuard
+           ) -> tuple[bool, str]:
+    """Watch the run until the plant ends it, a node exits, it stalls past its deadline
+    or (lock-step) the controller stops answering; return (timed out, why given up)."""
+    monitor = session.monitor
+    samples = monitor.samples[contract.TOPIC_ENCODERS]
+    seen, progress_at = len(samples), time.monotonic()
+    # The processes are polled every POLL_S, not after each message: at four messages a
+    # lock-step sample, polling after each cost the monitor a third of its CPU.
+    polled = 0.0
+    while True:
+        guard.arm(STEP_BOUND_S, "watching the run")
+        session.spin_once(0.05)
+        now = time.monotonic()
+        if now - polled < POLL_S:
+            continue
+        polled = now
+        if plant.poll() is not None:
+            return False, ""
+        if len(samples) != seen:
+            seen, progress_at = len(samples), now
+        if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
+            return True, ""
+        if mode == "lockstep" and (gave_up := _not_answering(monitor, now - progress_at)):
+            return False, gave_up
+        if any(p.poll() is not None for p in procs.values() if p is not plant):
+            return False, ""
+
+
+def _drain(session: MonitorSession, guard: HangGuard) -> None:
+    """Take what is still in flight: at least until the plant's last word (its final
+    diagnostics, what a recording is checked against; on a loaded machine it came later
+    than 0.5 s after the plant's exit, and the run's account was lost) and until the
+    samples stop coming (a monitor starved of CPU was a second behind when the plant
+    exited, and the run's last second was cut off). At most ``DRAIN_MAX_S``."""
+    monitor = session.monitor
+    samples = monitor.samples[contract.TOPIC_ENCODERS]
+    t_drain = quiet_since = time.monotonic()
+    held = len(samples)
+    while time.monotonic() - t_drain < DRAIN_MAX_S:
+        guard.arm(STEP_BOUND_S, "draining the last messages")
+        session.spin_once(0.05)
+        now = time.monotonic()
+        if len(samples) != held:
+            held, quiet_since = len(samples), now
+        if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
+                and last_word(plant_status(monitor))):
+            return
+
+
 def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: MonitorSession,
          procs: dict[str, subprocess.Popen[bytes]], guard: HangGuard
          ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -289,16 +354,8 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             session.spin_once(0.05)
             if any(p.poll() is not None for p in procs.values()):
                 break
-        graph.plant.overrides["await_subscribers"] = ",".join(waiters)
-        if recorder is not None and mode == "lockstep":
-            # /clock appears with the plant: without this its first samples miss the bag.
-            graph.plant.overrides["await_clock"] = recorder
-            # The plant waits for its readers' acknowledgements before it outruns its
-            # writers' history, so that the bag holds every sample (lockstep_acked;
-            # graph.acked False: rig --no-ack). Unpaced, two 40 s helicopter bags at load
-            # 6-8 lacked 4573 and 987 samples (docs/recording.md).
-            graph.plant.overrides.setdefault("lockstep_acked", graph.acked)
-        seen, progress_at, timed_out, gave_up = 0, time.monotonic(), False, ""
+        _rig_waits(graph, waiters, recorder, mode)
+        timed_out, gave_up = False, ""
         early = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
         if early:
             # A node that exited while the graph was being matched (a command that failed
@@ -314,45 +371,8 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             # Lock-step runs as fast as the machine allows, which on a loaded machine can be
             # slower than real time: past the deadline, a run that still makes progress (new
             # samples) goes on; one that has stalled for STALL_S is given up.
-            samples = monitor.samples[contract.TOPIC_ENCODERS]
-            # The processes are polled every POLL_S, not after each message: at four messages a
-            # lock-step sample, polling after each cost the monitor a third of its CPU.
-            polled = 0.0
-            while True:
-                guard.arm(STEP_BOUND_S, "watching the run")
-                session.spin_once(0.05)
-                now = time.monotonic()
-                if now - polled < POLL_S:
-                    continue
-                polled = now
-                if plant.poll() is not None:
-                    break
-                if len(samples) != seen:
-                    seen, progress_at = len(samples), now
-                if now > deadline and (mode == "realtime" or now - progress_at > STALL_S):
-                    timed_out = True
-                    break
-                if mode == "lockstep" and (gave_up := _not_answering(monitor,
-                                                                     now - progress_at)):
-                    break
-                if any(p.poll() is not None for p in procs.values() if p is not plant):
-                    break
-            # Drain what is still in flight: at least until the plant's last word (its final
-            # diagnostics, what a recording is checked against; on a loaded machine it came
-            # later than 0.5 s after the plant's exit, and the run's account was lost) and
-            # until the samples stop coming (a monitor starved of CPU was a second behind
-            # when the plant exited, and the run's last second was cut off). At most 10 s.
-            t_drain = quiet_since = time.monotonic()
-            held = len(samples)
-            while time.monotonic() - t_drain < DRAIN_MAX_S:
-                guard.arm(STEP_BOUND_S, "draining the last messages")
-                session.spin_once(0.05)
-                now = time.monotonic()
-                if len(samples) != held:
-                    held, quiet_since = len(samples), now
-                if (now - t_drain >= 0.5 and now - quiet_since >= DRAIN_QUIET_S
-                        and last_word(plant_status(monitor))):
-                    break
+            timed_out, gave_up = _watch(session, procs, plant, deadline, mode, guard)
+            _drain(session, guard)
     finally:
         # The recorder last: it records the others' last words. (Each stop is bounded:
         # its wait, SIGABRT and 2 s, then SIGKILL and 5 s more.)

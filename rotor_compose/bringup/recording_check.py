@@ -58,23 +58,30 @@ def recording_gaps(path: str | Path, plant: dict[str, str], namespace: str, mode
         if len(held) >= samples:
             continue
         text = f"{topic} holds {len(held)} of the {samples} samples the plant sent"
-        if mode == "lockstep":
-            # The grid index of each held stamp (rig time: first + k Ts, none skipped).
-            have = {round((x - first) / step) for x in held}
-            runs: list[list[int]] = []
-            for k in sorted(set(range(round((last - first) / step) + 1)) - have):
-                if runs and k == runs[-1][1] + 1:
-                    runs[-1][1] = k
-                else:
-                    runs.append([k, k])
-            named = ", ".join(f"{(first + a * step) * 1e-9:.3f}-{(first + b * step) * 1e-9:.3f}"
-                              f" s ({b - a + 1})" for a, b in runs[:4])
-            text += f"; missing: {named}{', ...' if len(runs) > 4 else ''}"
-        elif held:
-            # Wall-clock stamps: said as time from the plant's first sample.
-            if min(held) > first:
-                text += f"; none in the first {(min(held) - first) * 1e-9:.3f} s"
-            if max(held) < last:
-                text += f"; none in the last {(last - max(held)) * 1e-9:.3f} s"
+        text += _where(held, first, last, step, mode)
         out.append(text)
     return out
+
+
+def _where(held: set[int], first: int, last: int, step: int, mode: str) -> str:
+    """Where the missing samples are: in lock-step (rig time: first + k Ts, none skipped)
+    the missing grid stamps, named; in real time how far the held ones are from the
+    plant's first and last sample (wall-clock stamps)."""
+    text = ""
+    if mode == "lockstep":
+        have = {round((x - first) / step) for x in held}
+        runs: list[list[int]] = []
+        for k in sorted(set(range(round((last - first) / step) + 1)) - have):
+            if runs and k == runs[-1][1] + 1:
+                runs[-1][1] = k
+            else:
+                runs.append([k, k])
+        named = ", ".join(f"{(first + a * step) * 1e-9:.3f}-{(first + b * step) * 1e-9:.3f}"
+                          f" s ({b - a + 1})" for a, b in runs[:4])
+        text += f"; missing: {named}{', ...' if len(runs) > 4 else ''}"
+    elif held:
+        if min(held) > first:
+            text += f"; none in the first {(min(held) - first) * 1e-9:.3f} s"
+        if max(held) < last:
+            text += f"; none in the last {(last - max(held)) * 1e-9:.3f} s"
+    return text

@@ -16,7 +16,7 @@ from rotor_compose.calibration.fit import IDENTIFIED_FACTOR, FitResult
 Array = NDArray[np.float64]
 
 
-def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file: str,
+def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file: str,  # noqa: PLR0913, PLR0917 (the report's parts)
                 result: FitResult, structural: Sequence[str], rms: dict[str, Any],
                 calibrated_by: str = "", nominal_sha256: str = "") -> str:
     """The report as Markdown (``report.md``).

@@ -71,7 +71,7 @@ class TrmsFitOptions:
 
 
 @njit
-def simulate_segments_k(k: Array, mot: Array, cable: float, lim: Array, seg: Any,
+def simulate_segments_k(k: Array, mot: Array, cable: float, lim: Array, seg: Any,  # noqa: PLR0913, PLR0917 (numba kernel)
                         x0: Array, u: Array, dt: Array, max_step: float, pitch_zero: float,
                         tacho: Array, out: Array) -> None:
     """Replay the commands ``u`` (N, 2) from each segment's start state ``x0`` (S, 6).

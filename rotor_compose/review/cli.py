@@ -139,6 +139,31 @@ def _in_sample(model_file: str, digest: str) -> str:
             if digest and digest in head else "")
 
 
+def _model_sources(bag: BagContents, rig: str, node: str, models: list[str],
+                   problems: list[str]) -> list[tuple[str, str, Mapping[str, Any]]]:
+    """The plant models to predict the bag with, as (label, source, flat parameters): the
+    recorded plant's (when the bag stores them, else a problem said) and each --model
+    file's, checked before any predicts (``BagError`` naming a bad file)."""
+    sources: list[tuple[str, str, Mapping[str, Any]]] = []
+    stored = recorded_plant(bag, rig)
+    if stored is None:
+        problems.append(f"no {node} parameters stored in the bag (a real rig's driver "
+                        "stores none): give --model FILE")
+    else:
+        sources.append(("recorded plant", f"{node} parameters stored in the bag", stored))
+    for m in models:
+        # Each file checked before any model predicts (a typo is refused at once).
+        try:
+            flat = load_ros_params(m, node)
+            plant_sections(rig, flat, m)
+        except (ConfigError, OSError) as err:
+            raise BagError(f"--model {m}: {' '.join(str(err).split())}") from err
+        # Labelled by the file's name; by its path when two files share a name.
+        same_name = sum(Path(x).name == Path(m).name for x in models) > 1
+        sources.append((m if same_name else Path(m).name, m, flat))
+    return sources
+
+
 def fit_report(path: str, bag: BagContents, report: dict[str, Any],
                args: argparse.Namespace) -> list[Prediction]:
     """Add the ``fit`` entry to each rig of an identification run (or with ``--model``).
@@ -166,24 +191,7 @@ def fit_report(path: str, bag: BagContents, report: dict[str, Any],
             continue
         digest = record.sha256
         entry["bag_sha256"] = digest
-        sources: list[tuple[str, str, Mapping[str, Any]]] = []
-        stored = recorded_plant(bag, rig)
-        if stored is None:
-            entry["problems"].append(f"no {node} parameters stored in the bag (a real "
-                                     "rig's driver stores none): give --model FILE")
-        else:
-            sources.append(("recorded plant", f"{node} parameters stored in the bag",
-                            stored))
-        for m in models:
-            # Each file checked before any model predicts (a typo is refused at once).
-            try:
-                flat = load_ros_params(m, node)
-                plant_sections(rig, flat, m)
-            except (ConfigError, OSError) as err:
-                raise BagError(f"--model {m}: {' '.join(str(err).split())}") from err
-            # Labelled by the file's name; by its path when two files share a name.
-            same_name = sum(Path(x).name == Path(m).name for x in models) > 1
-            sources.append((m if same_name else Path(m).name, m, flat))
+        sources = _model_sources(bag, rig, node, models, entry["problems"])
         for label, source, params in sources:
             try:
                 pred = predict(record, params, label, source, args.segment)

@@ -71,7 +71,8 @@ class UdpLink:
         Polled while :meth:`open` waits: True gives up (a signal arrived).
     """
 
-    def __init__(self, host: str, port: int, voltage_limits: tuple[tuple[float, float], ...],
+    def __init__(self, host: str, port: int,  # noqa: PLR0913, PLR0917 (the link's parameters)
+                 voltage_limits: tuple[tuple[float, float], ...],
                  sample_period: float, link_timeout: float, connect_timeout: float,
                  stop_after: float = 0.0, n_positions: int = 2, n_velocities: int = 2,
                  cancelled: Callable[[], bool] = lambda: False) -> None:
