@@ -93,11 +93,18 @@ class CommandGuard:
     ----------
     limits : sequence of (float, float)
         Per entry, the (lowest, highest) voltage [V]; the command's length is its length.
+    counters : CommandCounters, optional
+        Where to count (default: counters of its own).
+
+    The one validator of ``motor_voltage``: the kit's shell checks with it, and so does
+    the emulator's plant core for the offline loops (``rotor_plant.plant_core``).
     """
 
-    def __init__(self, limits: Sequence[tuple[float, float]]) -> None:
+    def __init__(self, limits: Sequence[tuple[float, float]],
+                 counters: CommandCounters | None = None) -> None:
         self.limits = tuple((float(lo), float(hi)) for lo, hi in limits)
-        self.counters = CommandCounters()
+        # The shell's own, or a plant core's (which counts more, in the same object).
+        self.counters = counters if counters is not None else CommandCounters()
 
     def check(self, values: Sequence[float]) -> tuple[str, tuple[float, ...] | None]:
         """Verdict (``ok``, ``clamped``, ``rejected_length``, ``rejected_nonfinite``) and

@@ -152,7 +152,7 @@ class EmulatedHardware:
                 return
             if self.t0_ns:                  # before the clock starts the rig stands still
                 self.core.advance_to(self._rig_now(), self._on_sample)
-            self.core.command(list(volts))
+            self.core.apply(volts)        # validated by the shell's guard
 
     def motors_off(self) -> None:
         """Zero voltage now."""

@@ -17,18 +17,17 @@ import numpy as np
 
 from rotor_base.faults import FaultInjector, FaultParams
 from rotor_base.protocols import Rig
+from rotor_driver.kit import CommandCounters, CommandGuard
 
 R = TypeVar("R")
 
 
 @dataclass
-class Counters:
-    """What a plant counts and reports in ``diagnostics``."""
+class Counters(CommandCounters):
+    """What a plant counts: the command counters of the driver kit's validator (which
+    the core counts with offline; on a node the shell's validator counts and reports
+    them) and the core's own, reported by its node (``emulator_status``)."""
 
-    commands_valid: int = 0
-    rejected_nonfinite: int = 0
-    rejected_length: int = 0
-    clamped: int = 0
     watchdog_trips: int = 0
     lockstep_timeouts: int = 0
     missed_samples: int = 0
@@ -63,6 +62,7 @@ class PlantCore:
         self.command_timeout = command_timeout
         self.stop_after = stop_after
         self.counters = Counters()
+        self.guard = CommandGuard(rig.voltage_limits, self.counters)
         self.k = 0                         # index of the next sample
         self.last_command_t = -math.inf
         self.watchdog_active = True        # motors off until the first valid command
@@ -74,39 +74,41 @@ class PlantCore:
         return self.k * self.sample_period
 
     def command(self, values: Sequence[float]) -> str:
-        """Apply a motor command; return ``ok``, ``clamped`` or why it was rejected.
+        """Validate a motor command with the driver kit's validator and apply it; return
+        ``ok``, ``clamped``, why it was rejected, ``finished`` or ``faulted``.
 
-        A rejected command is never integrated: the previous voltage stays.
+        A rejected command is never integrated: the previous voltage stays. (The offline
+        loops' path; a node's shell has validated already and calls :meth:`apply`.)
         """
-        if len(values) != self.n_inputs:
-            self.counters.rejected_length += 1
-            return "rejected_length"
-        if not all(isinstance(v, float) and math.isfinite(v) for v in values):
-            self.counters.rejected_nonfinite += 1
-            return "rejected_nonfinite"
         if self.finished:
             return "finished"
-        self.counters.commands_valid += 1
+        verdict, volts = self.guard.check(values)
+        if volts is None:
+            return verdict
+        return verdict if self.apply(volts) else "faulted"
+
+    def apply(self, values: Sequence[float]) -> bool:
+        """Apply a validated command (through the injected command faults); False when a
+        fault lost or delayed it."""
+        if self.finished:
+            return False
         applied = list(values)
         if self.faults is not None:
             kept = self.faults.command(self.rig.t, applied)
             if kept is None:
-                return "faulted"                # lost or delayed by an injected fault
-        return self._apply(applied)
+                return False                    # lost or delayed by an injected fault
+        self._apply(applied)
+        return True
 
-    def _apply(self, values: Sequence[float]) -> str:
+    def _apply(self, values: Sequence[float]) -> None:
         self.last_command_t = self.rig.t
         self.watchdog_active = False
-        clamped = self.rig.set_voltage(*values)
+        self.rig.set_voltage(*values)
         if self.faults is not None:
             g = self.faults.motor_gains(self.rig.t)
             if any(x != 1.0 for x in g):
                 self.rig.set_voltage(*(v * x for v, x in zip(self.rig.voltage, g,
                                                               strict=True)))
-        if clamped:
-            self.counters.clamped += 1
-            return "clamped"
-        return "ok"
 
     def motors_off(self) -> None:
         """Zero voltage now, as the watchdog does, without counting a trip (the node's

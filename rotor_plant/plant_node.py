@@ -159,7 +159,7 @@ class PlantNode(ControllerWait):
             self.extra_answers += 1
             return
         if volts is not None:
-            self.core.command(list(volts))
+            self.core.apply(volts)        # validated by the shell's guard
         # Any command, valid or not, answers the sample in flight: the handshake
         # must not stall on a bad message (it was counted).
         self._lockstep_advance()

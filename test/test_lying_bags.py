@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import zstandard
 from conftest import ROOT, run_cli
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType, Writer
 from rclpy.serialization import serialize_message
@@ -224,6 +224,11 @@ _schema_name = st.one_of(st.sampled_from(["sensor_msgs/msg/JointState", "this/ms
        node=st.sampled_from(["/trms/tsmc_node", "/trms/trms_node", ""]),
        truncate=st.one_of(st.none(), st.integers(0, 59)), schema=_schema_name,
        enc_schema=st.booleans(), csv=st.booleans())
+# A schema named "\r" split the one-line error in three (an idle suite of session 16):
+# names from a bag are now clipped with their control characters escaped.
+@example(enc_names=["pitch", "yaw"], state_names=STATE_NAMES, offset=0,
+         params_text="pitch_offset: 0.1\n", node="/trms/tsmc_node", truncate=None,
+         schema="\r", enc_schema=True, csv=True)
 def test_generated_lying_bags_give_one_line_or_a_review(enc_names, state_names, offset,
                                                         params_text, node, truncate, schema,
                                                         enc_schema, csv,
