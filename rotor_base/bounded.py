@@ -43,8 +43,8 @@ def brief(value: Any, limit: int = 200) -> str:
 
 
 def clip(text: str, limit: int = 120) -> str:
-    """``text`` cut to ``limit`` characters, its control characters escaped (a name from
-    a file, in a message: a lying file's ``\\r`` or ``\\n`` would otherwise split the one
+    r"""``text`` cut to ``limit`` characters, its control characters escaped (a name from
+    a file, in a message: a lying file's ``\r`` or ``\n`` would otherwise split the one
     line an error is)."""
     out = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
     return out if len(out) <= limit else out[:limit] + f"... ({len(out)} characters)"
