@@ -49,12 +49,13 @@ def run_lockstep(core: PlantCore, read: Callable[[], R],
 
 
 def compiled_gaps(setup: Any) -> list[str]:
-    """What keeps the compiled loops from reproducing the run ``setup`` (a ``*RunSetup``),
+    """What keeps the compiled loops from reproducing the run ``setup`` (a ``*RunSetup``,
+    whose ``law`` holds its controller's parameters),
     in words; empty when they cover it. They need numba, no injected fault, no
     identification excitation (they do not chain it: docs/calibration.md) and a watchdog
     that cannot trip between two samples."""
     n = setup.node
-    ctrl = getattr(setup, "tsmc", None) or getattr(setup, "mfc", None)
+    ctrl = setup.law            # the controller's parameters (TsmcParams, MfcParams)
     gaps = []
     if not JIT:
         gaps.append("numba is not installed")

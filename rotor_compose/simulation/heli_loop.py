@@ -51,6 +51,11 @@ class HeliRunSetup:
     scenario: Scenario
     plant_flat: Mapping[str, Any]
 
+    @property
+    def law(self) -> Any:
+        """The controller's parameters (what the engine asks of any run's law)."""
+        return self.mfc
+
 
 @dataclass(frozen=True)
 class HeliPlantSetup:

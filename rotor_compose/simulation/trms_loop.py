@@ -41,6 +41,11 @@ class TrmsRunSetup:
     scenario: Scenario
     plant_flat: Mapping[str, Any]
 
+    @property
+    def law(self) -> Any:
+        """The controller's parameters (what the engine asks of any run's law)."""
+        return self.tsmc
+
 
 @dataclass(frozen=True)
 class TrmsPlantSetup:
