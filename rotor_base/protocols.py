@@ -17,11 +17,14 @@ from typing import Any, ClassVar, Protocol
 
 from rotor_base.contract import RigContract
 from rotor_base.errors import ConfigError
+from rotor_base.stamps import stamp_ns, stamp_seconds
 
 
 @dataclass(frozen=True)
 class Sample:
-    """One sensor sample of a rig, in the contract's joint order.
+    """One sensor sample of a rig, in the contract's joint order: what a driver's
+    ``read_sample`` returns (:mod:`rotor_driver.kit`) and what a law's ``command_for``
+    takes. The one sample type of both sides of the contract.
 
     Attributes
     ----------
@@ -31,11 +34,27 @@ class Sample:
         Encoder angles [rad], the rig's ``encoder_joints`` in order.
     speeds : tuple of float
         Tachometer speeds [rad/s], the rig's ``tachometer_joints`` (empty if it has none).
+    stamp_ns : int or None
+        The exact acquisition stamp [ns] where there is one (a driver's wall-clock stamp,
+        which seconds as a float cannot hold to the nanosecond; :meth:`at`); ``None``:
+        the stamp of ``t``.
     """
 
     t: float
     angles: tuple[float, ...]
     speeds: tuple[float, ...] = ()
+    stamp_ns: int | None = None
+
+    @classmethod
+    def at(cls, stamp: int, angles: Sequence[float], speeds: Sequence[float] = ()
+           ) -> Sample:
+        """The sample stamped ``stamp`` [ns] (a driver's; ``t`` as a controller reads it
+        from the header)."""
+        return cls(stamp_seconds(stamp), tuple(angles), tuple(speeds), int(stamp))
+
+    def stamp(self) -> int:
+        """The header stamp [ns]: ``stamp_ns``, or that of ``t``."""
+        return self.stamp_ns if self.stamp_ns is not None else stamp_ns(self.t)
 
 
 class ControlOutput(Protocol):

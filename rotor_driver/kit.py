@@ -14,24 +14,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Protocol
 
+from rotor_base.protocols import Sample
 
-@dataclass(frozen=True)
-class Sample:
-    """One sensor sample of a rig, as the hardware reports it.
-
-    Attributes
-    ----------
-    stamp_ns : int
-        Acquisition time [ns] on the wall clock (``time.time_ns()`` base for a live rig).
-    positions : tuple of float
-        Encoder angles [rad], in the contract's ``encoder_joints`` order.
-    velocities : tuple of float
-        Tachometer speeds [rad/s], in ``tacho_joints`` order (empty: no tachometers).
-    """
-
-    stamp_ns: int
-    positions: tuple[float, ...]
-    velocities: tuple[float, ...] = ()
+__all__ = ["CommandCounters", "CommandGuard", "Hardware", "Sample", "Watchdog"]
 
 
 class Hardware(Protocol):

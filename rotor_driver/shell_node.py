@@ -209,19 +209,19 @@ class PlantShell(Node):
         ValueError
             A non-finite value: the back end has failed (the caller stops the motors).
         """
-        if not all(math.isfinite(v) for v in (*sample.positions, *sample.velocities)):
-            raise ValueError(f"non-finite sample {sample.positions} {sample.velocities}")
-        stamp = stamp_msg(sample.stamp_ns)
+        if not all(math.isfinite(v) for v in (*sample.angles, *sample.speeds)):
+            raise ValueError(f"non-finite sample {sample.angles} {sample.speeds}")
+        stamp = stamp_msg(sample.stamp())
         c = self.contract
         self.pub_encoders.publish(joint_state(c.encoder_joints, stamp,
-                                              position=sample.positions))
+                                              position=sample.angles))
         if self.pub_tacho is not None:
             self.pub_tacho.publish(joint_state(c.tacho_joints, stamp,
-                                               velocity=sample.velocities))
+                                               velocity=sample.speeds))
         if not self.samples:
-            self.first_stamp = sample.stamp_ns
+            self.first_stamp = sample.stamp()
         self.samples += 1
-        self.last_stamp = sample.stamp_ns
+        self.last_stamp = sample.stamp()
         self._last_sample = time.monotonic()
 
     def _sample_loop(self) -> None:

@@ -60,8 +60,8 @@ def reading_sample(reading: Any, stamp: int) -> Sample:
     """A rig's reading as the driver kit's sample stamped ``stamp`` [ns]: its ``ANGLES``
     as positions, its ``SPEEDS`` as velocities (the one conversion of the plant node,
     the UDP firmware and the offline loops)."""
-    return Sample(stamp, tuple(float(getattr(reading, n)) for n in reading.ANGLES),
-                  tuple(float(getattr(reading, n)) for n in reading.SPEEDS))
+    return Sample.at(stamp, [float(getattr(reading, n)) for n in reading.ANGLES],
+                     [float(getattr(reading, n)) for n in reading.SPEEDS])
 
 
 def wait_until_ns(due_ns: int) -> None:
@@ -142,7 +142,7 @@ class EmulatedHardware:
             return None
         sample = self._pending.popleft()
         if sample is not None:
-            wait_until_ns(sample.stamp_ns)
+            wait_until_ns(sample.stamp())
         return sample
 
     def write(self, volts: tuple[float, ...]) -> None:

@@ -65,8 +65,8 @@ class FakeTrms:
         if self.wrong_stamps and self.k % 7 == 0:
             stamp = self.last_stamp                  # a repeated stamp
         self.last_stamp = stamp
-        return Sample(stamp, tuple(Q * round(a / Q) for a in self.angles),
-                      (100.0 * self.volts[0], 100.0 * self.volts[1]))
+        return Sample.at(stamp, tuple(Q * round(a / Q) for a in self.angles),
+                         (100.0 * self.volts[0], 100.0 * self.volts[1]))
 
     def write(self, volts: tuple[float, ...]) -> None:
         self.volts = (volts[0], volts[1])

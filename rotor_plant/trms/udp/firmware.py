@@ -301,7 +301,7 @@ class Firmware:
                     self.seq += 1                    # lost on the wire: a sequence gap
                 continue
             frame = uf.SampleFrame(
-                sample.stamp_ns, sample.positions, sample.velocities,
+                sample.stamp(), sample.angles, sample.speeds,
                 tuple(float(v) for v in self.hw.applied_voltage()),
                 uf.FLAG_WATCHDOG if core.watchdog_active else 0,
                 core.counters.watchdog_trips, core.counters.missed_samples)

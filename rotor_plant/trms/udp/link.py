@@ -220,7 +220,7 @@ class UdpLink:
         if self.stop_after > 0 and (s.stamp_ns - self._first_stamp) * 1e-9 >= (
                 self.stop_after - 1e-9):
             self.finished = True
-        return Sample(s.stamp_ns, s.positions, s.velocities)
+        return Sample.at(s.stamp_ns, s.positions, s.velocities)
 
     def write(self, volts: tuple[float, ...]) -> None:
         """COMMAND ``volts`` (validated and clamped by the shell)."""
