@@ -224,10 +224,21 @@ def build_controller(controller: ControllerFactory | Controller,
     return law  # type: ignore[no-any-return]
 
 
+def _parts(reading: Reading) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    return (tuple(float(getattr(reading, n)) for n in reading.ANGLES),
+            tuple(float(getattr(reading, n)) for n in reading.SPEEDS))
+
+
 def as_sample(t: float, reading: Reading) -> Sample:
-    """The :class:`Sample` of ``reading`` stamped ``t`` [s]."""
-    return Sample(t, tuple(float(getattr(reading, n)) for n in reading.ANGLES),
-                  tuple(float(getattr(reading, n)) for n in reading.SPEEDS))
+    """The :class:`Sample` of ``reading`` stamped ``t`` [s] (the offline loops')."""
+    return Sample(t, *_parts(reading))
+
+
+def sample_at(stamp: int, reading: Reading) -> Sample:
+    """The :class:`Sample` of ``reading`` stamped ``stamp`` [ns] (the plant node's and the
+    UDP firmware's): the one conversion of a rig's reading, by its ``ANGLES`` and
+    ``SPEEDS``."""
+    return Sample.at(stamp, *_parts(reading))
 
 
 class Rig(Protocol):

@@ -21,7 +21,7 @@ import numpy as np
 
 from rotor_base.contract import RigContract
 from rotor_base.errors import ModelError
-from rotor_base.protocols import Rig
+from rotor_base.protocols import Rig, sample_at
 from rotor_base.stamps import stamp_ns
 from rotor_driver.kit import Sample
 from rotor_plant.plant_core import PlantCore
@@ -57,11 +57,9 @@ class PlantKind:
 
 
 def reading_sample(reading: Any, stamp: int) -> Sample:
-    """A rig's reading as the driver kit's sample stamped ``stamp`` [ns]: its ``ANGLES``
-    as positions, its ``SPEEDS`` as velocities (the one conversion of the plant node,
-    the UDP firmware and the offline loops)."""
-    return Sample.at(stamp, [float(getattr(reading, n)) for n in reading.ANGLES],
-                     [float(getattr(reading, n)) for n in reading.SPEEDS])
+    """A rig's reading as the driver kit's sample stamped ``stamp`` [ns]
+    (:func:`rotor_base.protocols.sample_at`)."""
+    return sample_at(stamp, reading)
 
 
 def wait_until_ns(due_ns: int) -> None:
