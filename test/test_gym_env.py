@@ -11,7 +11,7 @@ from numpy.testing import assert_array_equal
 from rotor_base.errors import ConfigError
 from rotor_base.policy import observation, policy_controller
 from rotor_compose.simulation.any_controller import simulate
-from rotor_compose.simulation.gym_env import TrmsEnv
+from rotor_compose.simulation.gym_env import HeliEnv, TrmsEnv
 
 HOVER = np.array([1.3591, 0.6202])          # rotor_analysis trms: hover voltages [V]
 
@@ -95,3 +95,46 @@ def test_a_bad_scenario_or_weight_is_refused() -> None:
         TrmsEnv("no_such")
     with pytest.raises(ConfigError, match=r"effort_weight -1\.0"):
         TrmsEnv(effort_weight=-1.0)
+
+
+# --- the helicopter ---------------------------------------------------------------------
+def heli_policy(obs: np.ndarray) -> np.ndarray:
+    """Stateless: collective on the elevation error, differential on pitch (obs: elevation,
+    pitch, travel, then the reference's elevation and travel)."""
+    collective = 2.1 + 4.0 * (obs[3] - obs[0])
+    differential = -1.5 * obs[1] + 0.5 * (obs[4] - obs[2])
+    return np.array([collective + differential, collective - differential])
+
+
+def test_the_helicopter_environment_passes_gymnasiums_checker() -> None:
+    env = HeliEnv("nominal", duration=0.5)
+    check_env(env, skip_render_check=True)
+    assert env.observation_space.shape == (5,)
+    assert_array_equal(env.action_space.low, [0.0, 0.0])
+    assert_array_equal(env.action_space.high, [5.0, 5.0])
+
+
+@pytest.mark.parametrize(("scenario", "seed"), [("nominal", 0), ("paper_comparison", 2)])
+def test_a_helicopter_policy_in_the_environment_is_the_same_policy_as_a_controller(
+        scenario, seed) -> None:
+    """The observations are the readings and the reference simulate() tracks (its rows'
+    columns 1-5), the commands those simulate() holds, bit for bit; the reward is minus the
+    squared tracking errors."""
+    duration = 2.0
+    env = HeliEnv(scenario, duration=duration)
+    obs, info = env.reset(seed=seed)
+    times, seen, sent, truncated = [info["t"]], [obs], [], False
+    while not truncated:
+        action = heli_policy(obs)
+        sent.append(action)
+        obs, reward, _, truncated, info = env.step(action)
+        assert reward == pytest.approx(-float(np.sum((obs[3:5] - obs[[0, 2]]) ** 2)))
+        if not truncated:
+            times.append(info["t"])
+            seen.append(obs)
+    run = simulate(policy_controller(heli_policy), "heli3dof", scenario, seed=seed,
+                   duration=duration)
+    assert len(run.rows) == len(sent)
+    assert_array_equal(run.rows[:, 0], times)
+    assert_array_equal(run.rows[:, 1:6], seen)
+    assert_array_equal(run.rows[:, 8:10], np.clip(sent, 0.0, 5.0))
