@@ -151,6 +151,23 @@ def test_the_plain_rclpy_example_is_the_kit_example_sample_for_sample(ros_env,
     np.testing.assert_array_equal(rows, offline.rows)
 
 
+@pytest.mark.slow
+def test_the_plain_rclpy_helicopter_example_is_the_kit_example_sample_for_sample(
+        ros_env, tmp_path) -> None:
+    """examples/heli_lqr_node.py (no kit; told the reference as reference.* by rig) and
+    examples.heli_lqr:HeliLqr offline: the same law, so in lock-step the same rows."""
+    from examples.heli_lqr import HeliLqr
+
+    node = f"{sys.executable} {ROOT / 'examples' / 'heli_lqr_node.py'}"
+    code, s, err = _rig(ros_env, tmp_path, "--mode", "lockstep", "--duration", "2",
+                        "--controller", node, rig="heli3dof")
+    assert code == 0, err
+    assert s["controller_faults"] == []
+    rows = np.loadtxt(tmp_path / "rig.csv", delimiter=",", skiprows=1)
+    offline = simulate(HeliLqr, "heli3dof", "nominal", seed=0, duration=2.0)
+    np.testing.assert_array_equal(rows, offline.rows)
+
+
 @pytest.mark.realtime
 def test_a_plain_rclpy_controller_closes_the_loop_in_real_time(ros_env, tmp_path) -> None:
     """A node that follows the contract and nothing else (no kit): rig runs it and the
