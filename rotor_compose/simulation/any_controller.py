@@ -176,6 +176,37 @@ class ContractRun:
     counters: dict[str, int]
 
 
+def _answer(law: Controller, sample: Any, core: Any, held_motors: MotorsHeld,
+            counts: dict[str, int]) -> str:
+    """The law's answer to one sample, handed to the plant as ``motor_voltage`` is (the
+    law told first if the plant's watchdog held the motors, as law_node's shell does);
+    the plant's verdict, ``""`` when the law answered nothing."""
+    held_motors.before_answer(law, sample.t)
+    out = law.command_for(sample)
+    if out is None:
+        counts["unanswered_samples"] += 1
+        return ""
+    volts, _ = command_of(out, sample.t)
+    held_motors.answered(sample.t)
+    verdict = core.command(list(volts))
+    counts["clamped_commands"] += verdict == "clamped"
+    return verdict
+
+
+def _how_taken(held: Sequence[float], limits: tuple[tuple[float, float], ...],
+               verdict: str) -> tuple[float, float, float]:
+    """A row's ``saturated``, ``clamped``, ``rejected``.
+
+    Saturated: the command the plant holds is at a limit, whoever clipped it (the law or
+    the plant): the rule of rig and bag_review, which see only the contract's topics, so
+    that the figure means the same in every tool. (A law's own flag is not used: a law
+    that clips to the limit itself would otherwise count 0 % here and 28 % over DDS for
+    the same run, as a new user saw.)
+    """
+    return (float(contract.at_limit(held, limits)), float(verdict == "clamped"),
+            float(verdict.startswith("rejected")))
+
+
 def run_contract(controller: ControllerFactory | Controller, sc: Scenario, seed: int,
                  flat: Mapping[str, Any], entry: registry.RigEntry) -> ContractRun:
     """Run ``controller`` on the emulated rig of ``entry`` through ``sc``, in the lock-step
@@ -196,25 +227,9 @@ def run_contract(controller: ControllerFactory | Controller, sc: Scenario, seed:
 
     def answer(t: float, r: Any) -> Sequence[float] | None:
         sample = as_sample(t, r)
-        held_motors.before_answer(law, t)
-        out = law.command_for(sample)
-        verdict = ""
-        if out is None:
-            counts["unanswered_samples"] += 1
-        else:
-            volts, _ = command_of(out, sample.t)
-            held_motors.answered(t)
-            verdict = core.command(list(volts))
-            counts["clamped_commands"] += verdict == "clamped"
-        # Saturated: the command the plant holds is at a limit, whoever clipped it (the law
-        # or the plant): the rule of rig and bag_review, which see only the contract's
-        # topics, so that the figure means the same in every tool. (A law's own flag is
-        # not used: a law that clips to the limit itself would otherwise count 0 % here
-        # and 28 % over DDS for the same run, as a new user saw.)
-        held = emulated.voltage
-        rows.append((t, *sample.angles, *sample.speeds, *held,
-                     float(contract.at_limit(held, limits)), float(verdict == "clamped"),
-                     float(verdict.startswith("rejected"))))
+        taken = _answer(law, sample, core, held_motors, counts)
+        rows.append((t, *sample.angles, *sample.speeds, *emulated.voltage,
+                     *_how_taken(emulated.voltage, limits, taken)))
         return None
 
     run_lockstep(core, emulated.read, answer)
@@ -292,20 +307,9 @@ def simulate_heli(controller: ControllerFactory | Controller, sc: Scenario, seed
     def answer(t: float, r: HeliReading) -> Sequence[float] | None:
         sample = as_sample(t, r)
         ref = track.step(t, r.elevation, r.travel)
-        held_motors.before_answer(law, t)
-        out = law.command_for(sample)
-        verdict = ""
-        if out is None:
-            counts["unanswered_samples"] += 1
-        else:
-            volts, _ = command_of(out, sample.t)
-            held_motors.answered(t)
-            verdict = core.command(list(volts))
-            counts["clamped_commands"] += verdict == "clamped"
-        held = emulated.voltage
-        rows.append((t, *sample.angles, *ref.outputs, *ref.inputs, *held,
-                     float(contract.at_limit(held, limits)), float(verdict == "clamped"),
-                     float(verdict.startswith("rejected"))))
+        taken = _answer(law, sample, core, held_motors, counts)
+        rows.append((t, *sample.angles, *ref.outputs, *ref.inputs, *emulated.voltage,
+                     *_how_taken(emulated.voltage, limits, taken)))
         return None
 
     run_lockstep(core, emulated.read, answer)
