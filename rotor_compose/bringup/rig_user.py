@@ -178,14 +178,7 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                 **trms_loop.regulation_figures(offsets, scenario.event_time, rows[:, 0],
                                                rows[:, 1:3], rows[:, 5:7], rows[:, 7])}
 
-    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
-        lines = [format_summary(f"rig trms over DDS, controller {args.controller!r}, "
-                                f"scenario {scenario.name}, seed {args.seed}, "
-                                f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
-        lines += [f"  controller: {line}" for line in misbehaviour(info)]
-        return "\n".join(lines)
-
-    return graph, summary, text
+    return graph, summary, _user_text("trms", args, scenario)
 
 
 def any_contract_rows(m: Monitor, rig: contract.RigContract) -> np.ndarray:
@@ -253,15 +246,7 @@ def user_contract_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]
                                    rows[:, first_volt:first_volt + k], rows[:, -3],
                                    rig.encoder_joints, rig.command_names)}
 
-    def text(s: dict[str, Any], info: dict[str, Any]) -> str:
-        lines = [format_summary(f"rig {entry.name} over DDS, controller "
-                                f"{args.controller!r}, scenario {scenario.name}, seed "
-                                f"{args.seed}, {info['mode']} ({info['wall_time']:.1f} s "
-                                "wall)", s)]
-        lines += [f"  controller: {line}" for line in misbehaviour(info)]
-        return "\n".join(lines)
-
-    return graph, summary, text
+    return graph, summary, _user_text(entry.name, args, scenario)
 
 
 def heli_contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...],
@@ -326,14 +311,19 @@ def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
         return {"scenario": scenario.name, "seed": args.seed, "controller": args.controller,
                 **heli_figures(rows)}
 
+    return graph, summary, _user_text("heli3dof", args, scenario)
+
+
+def _user_text(rig: str, args: argparse.Namespace, scenario: Any) -> Text:
+    """The printed summary of a user's controller's run: the figures, then what the
+    controller did wrong (:func:`misbehaviour`)."""
     def text(s: dict[str, Any], info: dict[str, Any]) -> str:
-        lines = [format_summary(f"rig heli3dof over DDS, controller {args.controller!r}, "
+        lines = [format_summary(f"rig {rig} over DDS, controller {args.controller!r}, "
                                 f"scenario {scenario.name}, seed {args.seed}, "
                                 f"{info['mode']} ({info['wall_time']:.1f} s wall)", s)]
         lines += [f"  controller: {line}" for line in misbehaviour(info)]
         return "\n".join(lines)
-
-    return graph, summary, text
+    return text
 
 
 def _judged(m: Monitor) -> dict[str, Any]:
