@@ -9,7 +9,7 @@ scenario, seed and version. Several bags: the runs overlaid, one colour each.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -88,48 +88,31 @@ def _contract_series(bag: BagContents, entry: registry.RigEntry) -> RunSeries:
                      (min(lows), max(highs)), {}, np.zeros(0), {}, {})
 
 
-def _plot_contract(s: RunSeries, report: dict[str, Any], path: Path) -> None:
-    """One panel per encoder angle, one of the commands (a rig without its own plot)."""
-    n = len(s.outputs) + 1
-    fig, axes = plt.subplots(n, 1, figsize=(11, 2.4 * n + 0.8), sharex=True)
-    c = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for k, (name, y) in enumerate(s.outputs.items()):
-        axes[k].plot(s.t, y, color=c[k % len(c)], lw=1.0, label=name)
-        axes[k].axhline(0.0, color="k", lw=0.6)
-        axes[k].set_ylabel(f"{name} [rad]")
-    _voltage_panel(axes[-1], s, c[len(s.outputs) % len(c):] + c)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small", ncol=3)
-    axes[-1].set_xlabel("time from the first closed-loop sample [s]")
-    fig.suptitle(title(report, s.rig) + "\n" + headline(report["rigs"][s.rig]),
-                 fontsize="medium")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+def _trms_series(bag: BagContents, entry: registry.RigEntry) -> RunSeries:
+    """The TRMS's drawn series: errors about hover, the commands, TSMC's sliding
+    variables."""
+    del entry
+    ns = contract.TRMS.namespace
+    tsmc = _params(bag, "tsmc_node")
+    loop = trms_closed_loop(bag, tsmc, run_info(bag))
+    if isinstance(loop, str):
+        raise BagError(f"nothing to plot of the TRMS: {loop}")
+    t_st, st = named_series(bag, f"{ns}/tsmc_state")
+    _, _, is_ = _common(loop.stamps, t_st)
+    err = {"pitch": loop.errors[:, 0], "yaw": loop.errors[:, 1]}
+    lim = float(tsmc.get("motor_main.voltage_limit", contract.TRMS.voltage_limits[0][1]))
+    # The sliding variables are TSMC's own; any other controller has none to draw.
+    sliding = ({"s1": st["s1"][is_], "s2": st["s2"][is_]}
+               if loop.source == "tsmc_state" and "s1" in st else {})
+    return RunSeries("trms", (loop.stamps - loop.stamps[0]) * 1e-9, err, {}, err,
+                     {"main": loop.volts[:, 0], "tail": loop.volts[:, 1]},
+                     (-lim, lim), sliding, np.zeros(0), {}, {})
 
 
-def run_series(bag: BagContents, rig: str) -> RunSeries:
-    """The drawn series of one rig in a bag."""
-    entry = registry.rig_entry(rig)
-    if entry.plot is None:
-        return _contract_series(bag, entry)
-    if rig == "trms":
-        ns = contract.TRMS.namespace
-        tsmc = _params(bag, "tsmc_node")
-        loop = trms_closed_loop(bag, tsmc, run_info(bag))
-        if isinstance(loop, str):
-            raise BagError(f"nothing to plot of the TRMS: {loop}")
-        t_st, st = named_series(bag, f"{ns}/tsmc_state")
-        _, _, is_ = _common(loop.stamps, t_st)
-        err = {"pitch": loop.errors[:, 0], "yaw": loop.errors[:, 1]}
-        lim = float(tsmc.get("motor_main.voltage_limit", contract.TRMS.voltage_limits[0][1]))
-        # The sliding variables are TSMC's own; any other controller has none to draw.
-        sliding = ({"s1": st["s1"][is_], "s2": st["s2"][is_]}
-                   if loop.source == "tsmc_state" and "s1" in st else {})
-        return RunSeries("trms", (loop.stamps - loop.stamps[0]) * 1e-9, err, {}, err,
-                         {"main": loop.volts[:, 0], "tail": loop.volts[:, 1]},
-                         (-lim, lim), sliding, np.zeros(0), {}, {})
+def _heli_series(bag: BagContents, entry: registry.RigEntry) -> RunSeries:
+    """The helicopter's drawn series: outputs with the reference, errors, commands, the
+    identifier's estimates."""
+    del entry
     ns = contract.HELI3DOF.namespace
     t_enc, enc = named_series(bag, f"{ns}/{contract.TOPIC_ENCODERS}")
     t_st, st = named_series(bag, f"{ns}/{contract.TOPIC_MFC_STATE}")
@@ -160,6 +143,13 @@ def run_series(bag: BagContents, rig: str) -> RunSeries:
         {"front": st["voltage_front"][is_], "back": st["voltage_back"][is_]},
         (float(mfc.get("voltage_min", 0.0)), float(mfc.get("voltage_max", 5.0))), {},
         (t_est - t0) * 1e-9 if len(t_est) else np.zeros(0), est, bounds)
+
+
+def run_series(bag: BagContents, rig: str) -> RunSeries:
+    """The drawn series of one rig in a bag (its registry entry's plot, or the
+    contract's)."""
+    entry = registry.rig_entry(rig)
+    return rig_plot(entry).series(bag, entry)
 
 
 def title(report: dict[str, Any], rig: str) -> str:
@@ -265,6 +255,16 @@ def _fit_panels(axes: Sequence[Any], predictions: Sequence[Prediction]) -> None:
                       loc="left")
 
 
+def _contract_panels(axes: Any, s: RunSeries, c: Sequence[str]) -> None:
+    """A rig without a plot of its own: one panel per encoder angle from the rig's zero,
+    then the commands."""
+    for k, (name, y) in enumerate(s.outputs.items()):
+        axes[k].plot(s.t, y, color=c[k % len(c)], lw=1.0, label=name)
+        axes[k].axhline(0.0, color="k", lw=0.6)
+        axes[k].set_ylabel(f"{name} [rad]")
+    _voltage_panel(axes[len(s.outputs)], s, [*c[len(s.outputs) % len(c):], *c])
+
+
 def _trms_panels(axes: Any, s: RunSeries, c: Sequence[str]) -> None:
     """The TRMS's run panels: pitch and yaw about hover, the voltages, the sliding
     variables (TSMC's only)."""
@@ -310,9 +310,51 @@ def _heli_panels(axes: Any, s: RunSeries, c: Sequence[str]) -> None:
         ax.set_title("p1 with its bounds (22) dotted", fontsize="small", loc="left")
 
 
+@dataclass(frozen=True)
+class RigPlot:
+    """How one rig's run is drawn (its registry entry's ``plot``).
+
+    Attributes
+    ----------
+    series : callable
+        ``series(bag, entry) -> RunSeries``.
+    panels : callable
+        ``panels(axes, series, colours)``: draws the run's panels.
+    n_panels : callable
+        ``n_panels(series) -> int``: how many the run takes.
+    voltage_panel : callable
+        ``voltage_panel(series) -> int``: the panel of the commands (the excitation's).
+    regulation : bool
+        The outputs are errors about a set point (the band, the settling mark, the
+        overlay of the errors) rather than outputs tracking a reference.
+    """
+
+    series: Callable[[BagContents, registry.RigEntry], RunSeries]
+    panels: Callable[[Any, RunSeries, Sequence[str]], None]
+    n_panels: Callable[[RunSeries], int]
+    voltage_panel: Callable[[RunSeries], int]
+    regulation: bool
+
+
+#: The TRMS's and the helicopter's plots, which their registry entries name.
+TRMS_PLOT = RigPlot(_trms_series, _trms_panels, lambda s: 4 if s.sliding else 3,
+                    lambda s: 2, regulation=True)
+HELI_PLOT = RigPlot(_heli_series, _heli_panels, lambda s: 5 if s.estimates else 4,
+                    lambda s: 2, regulation=False)
+#: The plot of a rig whose entry names none: from the contract's topics alone.
+CONTRACT_PLOT = RigPlot(_contract_series, _contract_panels, lambda s: len(s.outputs) + 1,
+                        lambda s: len(s.outputs), regulation=False)
+
+
+def rig_plot(entry: registry.RigEntry) -> RigPlot:
+    """The plot of a rig: its entry's, or the contract's."""
+    plot: RigPlot = registry.resolve(entry.plot) if entry.plot else CONTRACT_PLOT
+    return plot
+
+
 def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
              predictions: Sequence[Prediction] = ()) -> None:
-    """Draw every recognised rig of the bag into one PNG.
+    """Draw the bag's rig into one PNG (its registry entry's plot, or the contract's).
 
     ``predictions``: models' predictions of the bag's readings (``bag_review``
     of an identification run), drawn as panels of measured against predicted
@@ -322,34 +364,34 @@ def plot_run(bag: BagContents, report: dict[str, Any], path: Path,
     if not rig_names:
         raise OSError(0, "nothing to plot: no rig's closed-loop samples in the bag", str(path))
     rig = rig_names[0]          # one rig per run is what rig --bag records
-    s, fig_data = run_series(bag, rig), report["rigs"][rig]
-    if registry.rig_entry(rig).plot is None:
-        _plot_contract(s, report, path)
-        return
-    has_est = bool(s.estimates)
-    # A TRMS run of another controller than TSMC has no sliding variables to draw.
-    n_run = (4 if s.sliding else 3) if rig == "trms" else (5 if has_est else 4)
+    entry = registry.rig_entry(rig)
+    plot = rig_plot(entry)
+    s, fig_data = plot.series(bag, entry), report["rigs"][rig]
+    n_run = plot.n_panels(s)
     predictions = [p for p in predictions if p.mask().any()]
     n_fit = (sum(u == "rad" for u in predictions[0].units) + 1) if predictions else 0
     n_panels = n_run + n_fit
-    fig, axes = plt.subplots(n_panels, 1, figsize=(11, 2.4 * n_panels + 0.8), sharex=True)
+    fig, axes = plt.subplots(n_panels, 1, figsize=(11, 2.4 * n_panels + 0.8), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
     c = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    (_trms_panels if rig == "trms" else _heli_panels)(axes, s, c)
+    plot.panels(axes, s, c)
+    volts_ax = axes[plot.voltage_panel(s)]
     ex = fig_data.get("excitation")
     if ex:                      # identification: the test signal's window on the voltages
         end = min(ex["end"], float(s.t[-1])) if len(s.t) else ex["end"]
-        axes[2].axvspan(ex["start"], end, color="green", alpha=0.08,
-                        label=f"{ex['kind']} excitation +-{ex['amplitude']} V")
+        volts_ax.axvspan(ex["start"], end, color="green", alpha=0.08,
+                         label=f"{ex['kind']} excitation +-{ex['amplitude']} V")
         sig = _excitation_signal(ex, s.t, len(s.volts))
         for j in range(len(s.volts)):
-            axes[2].plot(s.t, sig[:, j], color="green", lw=0.5, alpha=0.6,
-                         label="excitation (from the stored parameters)" if j == 0 else None)
+            volts_ax.plot(s.t, sig[:, j], color="green", lw=0.5, alpha=0.6,
+                          label="excitation (from the stored parameters)" if j == 0 else None)
     if predictions:
-        _fit_panels(axes[n_run:], predictions)
-    settle = fig_data.get("settling_time")
+        _fit_panels(list(axes[n_run:]), predictions)
+    settle = fig_data.get("settling_time") if plot.regulation else None
     for k, ax in enumerate(axes):
         _events(ax, fig_data, label=k == 0)
-        if settle is not None and rig == "trms" and k < 2:
+        if settle is not None and k < len(s.errors):
             ax.axvline(fig_data["event_time"] + settle, color="green", ls="--", lw=1.0,
                        label=f"settled ({settle:.2f} s after)")
         ax.grid(True, alpha=0.3)
@@ -370,38 +412,42 @@ def plot_compare(bags: Sequence[BagContents], reports: Sequence[dict[str, Any]],
         raise OSError(0, f"cannot overlay: the bags hold {rigs} (expected one rig, the same "
                       "in every bag)", str(path))
     rig = str(rigs[0])
-    series = [run_series(b, rig) for b in bags]
+    entry = registry.rig_entry(rig)
+    plot = rig_plot(entry)
+    series = [plot.series(b, entry) for b in bags]
     names = list(series[0].errors)
     volt_names = list(series[0].volts)
-    fig, axes = plt.subplots(2 + len(volt_names), 1, figsize=(11, 2.4 * (2 + len(volt_names))
-                                                               + 0.8), sharex=True)
+    n = len(names) + len(volt_names)
+    fig, axes = plt.subplots(n, 1, figsize=(11, 2.4 * n + 0.8), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    out_axes, volt_axes = axes[:len(names)], axes[len(names):]
     c = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for k, (s, label, rep) in enumerate(zip(series, labels, reports, strict=True)):
         colour = c[k % len(c)]
         run = rep.get("run") or {}
         tag = f"[{k + 1}] {label}" + (f" ({run['scenario']}, seed {run['seed']})"
                                       if "scenario" in run else "")
-        for ax, name in zip(axes[:2], names, strict=True):
-            y = s.errors[name] if rig == "trms" else s.outputs[name]
+        for ax, name in zip(out_axes, names, strict=True):
+            y = s.errors[name] if plot.regulation else s.outputs[name]
             ax.plot(s.t, y, color=colour, lw=1.0, label=tag)
-            if rig != "trms" and k == 0:
+            if name in s.references and k == 0:
                 ax.plot(s.t, s.references[name], color="k", ls=":", lw=1.2,
                         label="reference model [1]")
-        for ax, vname in zip(axes[2:], volt_names, strict=True):
+        for ax, vname in zip(volt_axes, volt_names, strict=True):
             ax.plot(s.t, smooth(s.volts[vname], _window(s.t)), color=colour, lw=1.2, label=tag)
-    for ax, name in zip(axes[:2], names, strict=True):
-        if rig == "trms":
+    for ax, name in zip(out_axes, names, strict=True):
+        if plot.regulation:
             _band(ax)
             ax.set_ylabel(f"{name} - hover [rad]")
         else:
             ax.set_ylabel(f"{name} [rad]")
     lo, hi = series[0].limits
-    for ax, vname in zip(axes[2:], volt_names, strict=True):
+    for ax, vname in zip(volt_axes, volt_names, strict=True):
         ax.axhline(lo, color="red", ls="--", lw=0.9)
         ax.axhline(hi, color="red", ls="--", lw=0.9)
         ax.set_ylabel(f"{vname} voltage [V]")
-    axes[2].set_title(f"{SMOOTH_S * 1000:g} ms moving average; limits dashed",
-                      fontsize="small", loc="left")
+    volt_axes[0].set_title(f"{SMOOTH_S * 1000:g} ms moving average; limits dashed",
+                           fontsize="small", loc="left")
     figs = [rep["rigs"][rig] for rep in reports]
     seen = {(d["axis"], d["time"], d["torque"]): d for f in figs
             for d in f.get("disturbances", ())}

@@ -83,10 +83,14 @@ class RigEntry:
         ``f(controller, scenario, seed, flat, reference) -> SimResult``; ``None``: the
         contract's generic loop (:func:`rotor_compose.simulation.any_controller.
         simulate_contract`).
+    scorecard : str or None
+        ``module:attribute`` of its ``rig --scorecard`` (a
+        ``rotor_compose.bringup.scorecard.CardSpec``: standard scenarios, reference rows).
     analysis, calibration, plot, predict : str or None
-        ``module:function`` of ``rotor_analysis``, ``rotor_calibrate``, the run plot and
-        a plant file's prediction of a bag (``bag_review --model``) for this rig;
-        ``None`` where the rig has none.
+        ``module:attribute`` of ``rotor_analysis``, ``rotor_calibrate``, the run plot (a
+        ``rotor_bag.plot.RigPlot``; ``None``: the contract's) and a plant file's
+        prediction of a bag (``bag_review --model``) for this rig; ``None`` where the
+        rig has none.
     """
 
     name: str
@@ -107,6 +111,7 @@ class RigEntry:
     calibration: str | None = None
     plot: str | None = None
     predict: str | None = None
+    scorecard: str | None = None
 
     @property
     def node_name(self) -> str:
@@ -169,8 +174,9 @@ BUILT_IN_RIGS: tuple[RigEntry, ...] = (
              simulate="rotor_compose.simulation.any_controller:simulate_trms",
              analysis="rotor_compose.analysis.trms:run_trms",
              calibration="rotor_compose.calibration.cli:TRMS",
-             plot="rotor_bag.plot:plot_run",
-             predict="rotor_compose.review.cli:predict_trms"),
+             plot="rotor_bag.plot:TRMS_PLOT",
+             predict="rotor_compose.review.cli:predict_trms",
+             scorecard="rotor_compose.bringup.scorecard:TRMS_CARD"),
     RigEntry("heli3dof", contract.HELI3DOF, "rotor_plant.heli3dof.node:PLANT",
              "rotor_plant.heli3dof.node", "heli3dof.yaml", (4096, 4096, 8192), (0.5, 0.5),
              "heli3dof_scenarios.yaml", "nominal", ("mfc",),
@@ -180,8 +186,9 @@ BUILT_IN_RIGS: tuple[RigEntry, ...] = (
              simulate="rotor_compose.simulation.any_controller:simulate_heli",
              analysis="rotor_compose.analysis.heli:run_heli",
              calibration="rotor_compose.calibration.cli:HELI3DOF",
-             plot="rotor_bag.plot:plot_run",
-             predict="rotor_compose.review.cli:predict_heli"),
+             plot="rotor_bag.plot:HELI_PLOT",
+             predict="rotor_compose.review.cli:predict_heli",
+             scorecard="rotor_compose.bringup.scorecard:HELI_CARD"),
 )
 
 BUILT_IN_LAWS: tuple[LawEntry, ...] = (

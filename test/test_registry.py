@@ -64,13 +64,17 @@ def test_the_built_in_rigs_and_laws_are_registered() -> None:
 
 def test_every_name_an_entry_gives_resolves() -> None:
     """A renamed function would otherwise fail only when a user reaches that tool."""
+    from rotor_bag.plot import RigPlot
+    from rotor_compose.bringup.scorecard import CardSpec
     from rotor_compose.calibration.cli import Calibrator
     from rotor_plant.emulated import PlantKind
 
     for entry in registry.rigs().values():
         assert isinstance(registry.resolve(entry.plant), PlantKind)
         assert isinstance(registry.resolve(entry.calibration), Calibrator)
-        for f in ("figures", "simulate", "analysis", "plot", "predict", "user_graph"):
+        assert isinstance(registry.resolve(entry.plot), RigPlot)
+        assert isinstance(registry.resolve(entry.scorecard), CardSpec)
+        for f in ("figures", "simulate", "analysis", "predict", "user_graph"):
             assert callable(registry.resolve(getattr(entry, f))), (entry.name, f)
     for law in registry.laws().values():
         for f in ("controller", "offline", "graph"):

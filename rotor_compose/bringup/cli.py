@@ -416,11 +416,12 @@ def main(argv: Sequence[str] | None = None) -> None:
 def _scorecard(ap: argparse.ArgumentParser, args: argparse.Namespace,
                controllers: list[str]) -> None:
     """``rig RIG --scorecard``: the table on stdout (JSON with --json)."""
-    from rotor_compose.bringup.scorecard import RIGS, format_table, run_scorecard
+    from rotor_compose.bringup.scorecard import format_table, run_scorecard
 
-    if args.rig not in RIGS:
+    if registry.rig_entry(args.rig).scorecard is None:
+        have = sorted(n for n, e in registry.rigs().items() if e.scorecard is not None)
         ap.error(f"--scorecard grades against our controllers on their standard scenarios, "
-                 f"which rig '{args.rig}' has none of (scorecards: {', '.join(sorted(RIGS))})")
+                 f"which rig '{args.rig}' has none of (scorecards: {', '.join(have)})")
     if args.mode == "realtime" or args.bag or args.csv or args.foxglove is not None:
         ap.error("--scorecard runs in lock-step and writes its own bags and tables to --out "
                  "(no --mode, --bag, --csv or --foxglove)")

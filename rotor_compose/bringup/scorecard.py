@@ -21,6 +21,7 @@ import csv
 import hashlib
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,33 +44,64 @@ def _ours(module: str, config: str) -> str:
             f"{default_config(config)}")
 
 
-#: Per rig: its standard scenarios (config/<rig>_scenarios.yaml), in the table's order;
-#: the reference rows, our controllers as command lines through the same door; the
-#: outputs (the figures' names) and motors.
-RIGS: dict[str, dict[str, Any]] = {
-    "trms": {"scenarios": ("pitch_disturbance", "yaw_disturbance", "start_offset",
-                           "from_rest"),
-             "references": (("tsmc", _ours("rotor_control.tsmc.node", "tsmc.yaml")),
-                            ("tsmc_paper", _ours("rotor_control.tsmc.node",
-                                                 "tsmc_paper.yaml"))),
-             "outputs": ("pitch", "yaw"), "motors": ("main", "tail")},
-    "heli3dof": {"scenarios": ("nominal", "paper_comparison"),
-                 "references": (("mfc", _ours("rotor_control.mfc.node", "mfc.yaml")),
-                                ("mfc_paper", _ours("rotor_control.mfc.node",
-                                                    "mfc_paper.yaml"))),
-                 "outputs": ("elevation", "travel"), "motors": ("front", "back")},
-}
+@dataclass(frozen=True)
+class CardSpec:
+    """A rig's scorecard (its registry entry's ``scorecard``).
+
+    Attributes
+    ----------
+    scenarios : tuple of str
+        Its standard scenarios (config/<rig>_scenarios.yaml), in the table's order.
+    references : tuple of (str, str)
+        The reference rows: label and command line (our controllers through the same
+        door as a user's).
+    outputs, motors : tuple of str
+        The figures' outputs and the commands' names.
+    regulation : bool
+        The outputs regulate to a set point after an event (settling time, chatter while
+        holding, the overlay about hover); else they track the scenario's reference (the
+        overlay with it dotted).
+    """
+
+    scenarios: tuple[str, ...]
+    references: tuple[tuple[str, str], ...]
+    outputs: tuple[str, str]
+    motors: tuple[str, str]
+    regulation: bool
+
+
+TRMS_CARD = CardSpec(("pitch_disturbance", "yaw_disturbance", "start_offset", "from_rest"),
+                     (("tsmc", _ours("rotor_control.tsmc.node", "tsmc.yaml")),
+                      ("tsmc_paper", _ours("rotor_control.tsmc.node", "tsmc_paper.yaml"))),
+                     ("pitch", "yaw"), ("main", "tail"), regulation=True)
+HELI_CARD = CardSpec(("nominal", "paper_comparison"),
+                     (("mfc", _ours("rotor_control.mfc.node", "mfc.yaml")),
+                      ("mfc_paper", _ours("rotor_control.mfc.node", "mfc_paper.yaml"))),
+                     ("elevation", "travel"), ("front", "back"), regulation=False)
 #: The TRMS's (kept by name: the tests and docs speak of them).
-SCENARIOS = RIGS["trms"]["scenarios"]
-REFERENCES = RIGS["trms"]["references"]
+SCENARIOS = TRMS_CARD.scenarios
+REFERENCES = TRMS_CARD.references
+
+
+def card_spec(rig: str) -> CardSpec:
+    """The scorecard of registered rig ``rig``.
+
+    Raises
+    ------
+    rotor_base.registry.RegistryError
+        An unknown rig, or one without a scorecard.
+    """
+    spec_: CardSpec = registry.served(rig, "scorecard", "rig --scorecard")
+    return spec_
 
 
 def columns(rig: str) -> tuple[tuple[str, str, str], ...]:
     """The table's columns of ``rig``: (key, heading, format)."""
-    out_a, out_b = RIGS[rig]["outputs"]
-    m_a, m_b = RIGS[rig]["motors"]
+    spec_ = card_spec(rig)
+    out_a, out_b = spec_.outputs
+    m_a, m_b = spec_.motors
     a, b, ma, mb = out_a[0], out_b[0], m_a[0], m_b[0]
-    head = (("settling_time", "settle[s]", "{:.3f}"),) if rig == "trms" else ()
+    head = (("settling_time", "settle[s]", "{:.3f}"),) if spec_.regulation else ()
     return (*head, (f"rms_{out_a}", f"rms_{a}", "{:.4f}"), (f"rms_{out_b}", f"rms_{b}", "{:.4f}"),
             (f"peak_{out_a}", f"peak_{a}", "{:.4f}"), (f"peak_{out_b}", f"peak_{b}", "{:.4f}"),
             (f"effort_{m_a}", f"eff_{ma}[V]", "{:.3f}"),
@@ -113,13 +145,14 @@ def figures(s: dict[str, Any], info: dict[str, Any], rig: str = "trms") -> dict[
     """One table row's figures from a run's summary and run info."""
     c = info.get("plant_counters", {})
     answered = commands_taken(c)
-    motors = RIGS[rig]["motors"]
+    spec_ = card_spec(rig)
+    motors = spec_.motors
     chatter = (s.get("chatter") or {}).get("hf_rms") or dict.fromkeys(motors)
     run = (s.get("chatter") or {}).get("whole_run") or {}
-    head = {"settling_time": s["settling_time"]} if rig == "trms" else {}
+    head = {"settling_time": s["settling_time"]} if spec_.regulation else {}
     return {**head,
             **{f"{k}_{o}": s[f"{k}_error"][o] for k in ("rms", "peak")
-               for o in RIGS[rig]["outputs"]},
+               for o in spec_.outputs},
             **{f"effort_{m}": s["control_effort_rms"][i] for i, m in enumerate(motors)},
             **{f"chatter_{m}": chatter[m] for m in motors},
             **_whole_run_chatter(run, motors),
@@ -164,7 +197,7 @@ def format_table(card: dict[str, Any]) -> str:
              + f"), rotor_rig {head['version']}",
              "  figures from the contract's topics alone (docs/figures.md); "
              + ("settle: '-' never settled within the run; hf: rms above 25 Hz while "
-                "holding; " if rig == "trms" else
+                "holding; " if card_spec(rig).regulation else
                 "errors: the scenario's reference minus the readings, the whole run; hf: "
                 "rms above 25 Hz; ")
              + "dV, p99, max: the "
@@ -193,7 +226,8 @@ def _overlay(card: dict[str, Any], runs: dict[tuple[str, str], np.ndarray],
     import matplotlib.pyplot as plt
 
     scenarios = card["fair"]["scenarios"]
-    heli = card["fair"].get("rig") == "heli3dof"
+    spec_ = card_spec(card["fair"].get("rig", "trms"))
+    heli = not spec_.regulation
     fig, axes = plt.subplots(len(scenarios), 2, figsize=(11, 2.6 * len(scenarios)),
                              squeeze=False, sharex="row")
     for i, sc in enumerate(scenarios):
@@ -209,8 +243,7 @@ def _overlay(card: dict[str, Any], runs: dict[tuple[str, str], np.ndarray],
             offsets = card["offsets"][sc]
             for j in range(2):
                 axes[i, j].plot(rows[:, 0], rows[:, 1 + j] + offsets[j], lw=0.8, label=name)
-        names = ("elevation", "travel") if heli else ("pitch", "yaw")
-        for j, axis in enumerate(names):
+        for j, axis in enumerate(spec_.outputs):
             if heli:
                 axes[i, j].plot(last[:, 0], last[:, 4 + j], "k:", lw=0.8, label="reference")
                 axes[i, j].set_title(f"{sc}: {axis} [rad]", fontsize=9)
@@ -240,9 +273,9 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
         A bad seed list, scenario or controller, or an --out that is a file.
     """
     rig = getattr(args, "rig", "trms")
-    spec_ = RIGS[rig]
+    spec_ = card_spec(rig)
     seeds = parse_seeds(args.seeds)
-    scenarios = tuple(v for v in (args.scenarios or ",".join(spec_["scenarios"])).split(",")
+    scenarios = tuple(v for v in (args.scenarios or ",".join(spec_.scenarios)).split(",")
                       if v)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -250,13 +283,13 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
     plant_file = Path(args.params_file or default_config(f"{rig}.yaml"))
     for sc in scenarios:
         scenario = scenario_for(rig, sc, args.duration)
-        if rig == "trms" and scenario.duration < scenario.event_time + SETTLE_ROOM_S:
+        if spec_.regulation and scenario.duration < scenario.event_time + SETTLE_ROOM_S:
             sys.stderr.write(f"scorecard: {sc} ends {scenario.duration:g} s in, "
                              f"{scenario.duration - scenario.event_time:g} s after its "
                              f"event: likely too short to settle (settling: '-'); give "
                              f"--duration {scenario.event_time + SETTLE_ROOM_S + 3:g} or "
                              "more\n")
-    entries = [*spec_["references"], *((spec, spec) for spec in controllers)]
+    entries = [*spec_.references, *((spec, spec) for spec in controllers)]
     entry = registry.rig_entry(rig)
     graph_of = (registry.resolve(entry.user_graph) if entry.user_graph
                 else user_contract_graph)
@@ -284,7 +317,7 @@ def run_scorecard(args: argparse.Namespace, controllers: list[str]) -> dict[str,
         graph.recorder = recorder_proc(str(bag), True, {**graph.run, "mode": "lockstep"})
         rows, info = run_graph(graph, "lockstep", graph_env())
         told = graph.others[0].overrides
-        if rig == "trms":
+        if spec_.regulation:
             card["offsets"][sc] = [float(told["pitch_offset"]), float(told["yaw_offset"])]
         if len(rows) < 2:
             raise ConfigError(f"{label} on {sc}, seed {seed}: no closed-loop samples "

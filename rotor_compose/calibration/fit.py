@@ -71,6 +71,10 @@ class FitResult:
     inflation : float
         Factor applied to the covariance for correlated residuals (>= 1).
     nfev : int
+    linear : bool
+        A linear least squares in the parameters themselves (the helicopter's regressors)
+        rather than a nonlinear one in their logarithms: what the report says of the
+        combinations.
     """
 
     names: tuple[str, ...]
@@ -84,6 +88,7 @@ class FitResult:
     cost: float
     inflation: float
     nfev: int
+    linear: bool = False
 
     def as_dict(self) -> dict[str, object]:
         """Plain data for JSON."""

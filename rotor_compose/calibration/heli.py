@@ -161,7 +161,7 @@ class HeliCalibration:
         names = tuple(f"p{i + 1}" for i in range(13))
         return FitResult(names, self.nominal, value, value - Z95 * std, value + Z95 * std,
                          std, sorted(combos, key=lambda c: -c.singular_value), cost0, cost,
-                         float(np.mean(inflations)), len(self.records))
+                         float(np.mean(inflations)), len(self.records), linear=True)
 
     def file_values(self, p: Sequence[float] | Array,
                     p5_significant: bool = True) -> dict[str, Any]:

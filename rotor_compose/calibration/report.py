@@ -56,7 +56,7 @@ def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file
               "structure leaves out.", "",
               "## What the data determine (SVD of the Jacobian)", "",
               (("Each row is a combination prod p^e of the fitted parameters (exponents of "
-                "the log-parameters") if rig == "trms" else
+                "the log-parameters") if not result.linear else
                ("Each row is a linear combination sum e_j p_j / s_j of the parameters, s_j "
                 "their prior standard deviation (SVD of the regressor matrix")) +
               "; terms under 0.15 left out), from the best to the worst determined. 'not "
