@@ -119,29 +119,6 @@ def _taken(answer: list[float] | None, held: np.ndarray,
     return np.clip(a, lo, hi), float(np.any((a < lo) | (a > hi))), 0.0
 
 
-def contract_rows(m: Monitor, limits: tuple[tuple[float, float], ...]) -> np.ndarray:
-    """The run's rows (:data:`rotor_compose.simulation.any_controller.TRMS_COLUMNS`, t from 0) from
-    the contract's topics: each sample's encoders and tachometers and the command that
-    answered it (the monitor's pairing). A sample without an answer holds the last one
-    (0 V before the first), as the plant does; ``saturated`` marks a command at a limit,
-    ``clamped`` an answer beyond ``limits``, ``rejected`` one of the wrong length or not
-    finite."""
-    enc, tach = (m.samples[t] for t in (contract.TOPIC_ENCODERS, contract.TOPIC_TACHOMETERS))
-    stamps = sorted(set(enc) & set(tach))
-    if not stamps:
-        return np.zeros((0, len(TRMS_COLUMNS)))
-    held = np.zeros(len(limits))
-    rows = []
-    for ns in stamps:
-        held, beyond, rejected = _taken(m.answers.get(ns), held, limits)
-        # Saturated: the command held is at a limit, whoever clipped it (the law itself,
-        # as TSMC does, or the plant): the same test for every controller.
-        at_limit = float(contract.at_limit(held, limits))
-        rows.append([stamp_seconds(ns - stamps[0]), *enc[ns][:2], *tach[ns][:2], *held,
-                     at_limit, beyond, rejected])
-    return np.array(rows)
-
-
 def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     """The TRMS graph with ``args.controller`` as its controller."""
     if args.controller_params:
@@ -153,7 +130,6 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     plant = trms_loop.setup_plant(load_ros_params(plant_file, "trms_node"), scenario,
                                   args.seed)
     offsets = plant.encoder_zero
-    limits = contract.TRMS.voltage_limits
     told: dict[str, Any] = {"pitch_offset": offsets[0], "yaw_offset": offsets[1]}
     if _LAW.match(args.controller):     # law_node hands the law the plant's sample period
         told["sample_period"] = 1.0 / plant.node.sensor_rate
@@ -164,7 +140,7 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                   NodeProc("rotor_plant.trms.node", plant_file,
                            {**scenario.plant, "seed": args.seed}),
                   [ctrl], {"encoders": "position", "tachometers": "velocity"},
-                  lambda m: contract_rows(m, limits), scenario.duration,
+                  lambda m: contract_rows(m, contract.TRMS), scenario.duration,
                   extra=_judged,
                   run={"rig": "trms", "scenario": scenario.name, "seed": args.seed,
                        "event_time": scenario.event_time, "duration": scenario.duration,
@@ -181,9 +157,14 @@ def user_trms_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     return graph, summary, _user_text("trms", args, scenario)
 
 
-def any_contract_rows(m: Monitor, rig: contract.RigContract) -> np.ndarray:
-    """The rows of any rig's run (:func:`rotor_compose.simulation.any_controller.
-    contract_columns`, t from 0) from the contract's topics, as :func:`contract_rows`."""
+def contract_rows(m: Monitor, rig: contract.RigContract) -> np.ndarray:
+    """The run's rows (:func:`rotor_compose.simulation.any_controller.contract_columns`;
+    the TRMS's: ``TRMS_COLUMNS``; t from 0) from the contract's topics: each sample's
+    encoders (and tachometers) and the command that answered it (the monitor's pairing).
+    A sample without an answer holds the last one (0 V before the first), as the plant
+    does; ``saturated`` marks a command at a limit, whoever clipped it (the law itself,
+    as TSMC does, or the plant: the same test for every controller), ``clamped`` an
+    answer beyond the limits, ``rejected`` one of the wrong length or not finite."""
     enc = m.samples[contract.TOPIC_ENCODERS]
     tach = m.samples.get(contract.TOPIC_TACHOMETERS, {})
     stamps = sorted(set(enc) & set(tach)) if rig.tacho_joints else sorted(enc)
@@ -231,7 +212,7 @@ def user_contract_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]
                   NodeProc(entry.node, plant_file, {**scenario.plant, "seed": args.seed},
                            node=entry.node_name),
                   [NodeProc("", None, told, command=cmd)], topics,
-                  lambda m: any_contract_rows(m, rig), scenario.duration, extra=_judged,
+                  lambda m: contract_rows(m, rig), scenario.duration, extra=_judged,
                   run={"rig": entry.name, "scenario": scenario.name, "seed": args.seed,
                        "event_time": scenario.event_time, "duration": scenario.duration,
                        "controller": args.controller,
