@@ -365,6 +365,9 @@ def run(args: argparse.Namespace, extend: Extension | None = None,
     except BagError as err:
         sys.stderr.write(f"{prog}: {err}\n")
         sys.exit(EXIT_BAD_BAG)
+    except registry.RegistryError as err:       # a rig's plugin that does not load
+        sys.stderr.write(f"{prog}: {err}\n")
+        sys.exit(2)
     except OSError as err:
         sys.stderr.write(f"{prog}: {err.filename or ''}: {err.strerror}\n")
         sys.exit(EXIT_BAD_BAG)

@@ -4,7 +4,7 @@ An entry is data: the rig's contract (:class:`rotor_base.contract.RigContract`) 
 modules that serve it, named as ``module:attribute`` strings and imported only where a
 tool uses one (:func:`resolve`). So this foundation module names modules of every layer
 without importing any of them, and the layers' rule holds (``test/test_layers.py``).
-Every tool asks the registry (``choices=sorted(rig_names())``, :func:`rig_entry`) instead
+Every tool asks the registry (``choices=rig_choices(ap.error)``, :func:`rig_entry`) instead
 of branching on a rig's name; a tool that a rig does not serve (``analysis`` is
 ``None``) says so in one line.
 
@@ -18,6 +18,7 @@ and pytest's plugins are found.
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import entry_points
@@ -248,6 +249,19 @@ def laws() -> dict[str, LawEntry]:
 def rig_names() -> list[str]:
     """The registered rigs' names, sorted (a command line's ``choices``)."""
     return sorted(rigs())
+
+
+def rig_choices(error: Callable[[str], Any], serving: str | None = None) -> list[str]:
+    """The rig names a command line offers (those whose entry has ``serving``, when
+    given); a broken plugin goes to ``error`` (an ``ArgumentParser.error``: one line,
+    exit 2) instead of a traceback."""
+    try:
+        entries = rigs()
+    except RegistryError as err:
+        error(str(err))
+        return []
+    return sorted(n for n, e in entries.items()
+                  if serving is None or getattr(e, serving) is not None)
 
 
 def rig_entry(name: str) -> RigEntry:

@@ -275,7 +275,7 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="contract_check", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog="Rules: docs/contract.md, 'Conformance'.")
-    ap.add_argument("rig", choices=registry.rig_names())
+    ap.add_argument("rig", choices=registry.rig_choices(ap.error))
     ap.add_argument("--namespace", help="the back end's namespace (default the rig's)")
     ap.add_argument("--launch", metavar="CMD", help="start the back end from this command "
                     "line, check it, stop it with SIGINT and check that it exits with 0")

@@ -111,6 +111,33 @@ def test_a_plugin_that_is_no_entry_or_reuses_a_name_is_refused(tmp_path: Path,
     registry.rigs.cache_clear()
 
 
+def test_a_broken_plugin_is_one_line_from_every_tool(tmp_path: Path, monkeypatch) -> None:
+    from rotor_bag import review
+    from rotor_compose.analysis import cli as analysis
+    from rotor_compose.calibration import cli as calibrate
+    from rotor_compose.simulation import cli as sim
+    from rotor_driver import contract_check_node
+
+    folder = _plugin(tmp_path / "broken", "toy = toy_rig.nowhere:RIG")
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.syspath_prepend(str(TEST))
+    registry.rigs.cache_clear()
+    from test_lying_bags import write_run
+
+    bag = write_run(tmp_path / "run.mcap")
+    try:
+        for main, argv in [(sim.main, ["trms"]), (analysis.main, ["trms"]),
+                           (calibrate.main, ["trms", str(bag), "--out", "x.yaml"]),
+                           (contract_check_node.main, ["trms"]), (review.main, [str(bag)])]:
+            res = run_cli(main, *argv)
+            assert res.returncode == 2, (main.__module__, res.stderr)
+            lines = res.stderr.strip().splitlines()
+            assert "toy_rig.nowhere" in lines[-1], (main.__module__, res.stderr)
+            assert "Traceback" not in res.stderr
+    finally:
+        registry.rigs.cache_clear()
+
+
 def test_a_tool_says_in_one_line_what_a_rig_does_not_serve(toy) -> None:
     from rotor_compose.analysis import cli as analysis
     from rotor_compose.calibration import cli as calibrate
@@ -122,7 +149,9 @@ def test_a_tool_says_in_one_line_what_a_rig_does_not_serve(toy) -> None:
     res = run_cli(analysis.main, "toy")
     assert res.returncode == 2
     assert "invalid choice: 'toy'" in res.stderr
-    assert "toy" not in calibrate.calibrated_rigs()
+    res = run_cli(calibrate.main, "toy", "bag.mcap", "--out", "x.yaml")
+    assert res.returncode == 2
+    assert "invalid choice: 'toy'" in res.stderr
     from rotor_compose.bringup import cli as rig
 
     res = run_cli(rig.main, "toy", "--scorecard")

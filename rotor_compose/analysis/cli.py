@@ -22,15 +22,11 @@ from rotor_base import registry
 from rotor_base.errors import ConfigError, ModelError
 
 
-def analysed_rigs() -> list[str]:
-    """The registered rigs that have an analysis."""
-    return sorted(n for n, e in registry.rigs().items() if e.analysis is not None)
-
-
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of ``rotor_analysis``."""
     ap = argparse.ArgumentParser(prog="rotor_analysis", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=analysed_rigs(), help="which rig model to analyse")
+    ap.add_argument("rig", choices=registry.rig_choices(ap.error, "analysis"),
+                    help="which rig model to analyse")
     ap.add_argument("--params-file", help="ROS parameter YAML (default: config/<rig>.yaml)")
     out = ap.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print one JSON object")

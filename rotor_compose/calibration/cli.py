@@ -117,11 +117,6 @@ TRMS = Calibrator(_trms_options, calibrate_trms, "{evaluations} model evaluation
 HELI3DOF = Calibrator(_heli_options, _calibrate_heli, "linear least squares per axis")
 
 
-def calibrated_rigs() -> list[str]:
-    """The registered rigs that have a calibration."""
-    return sorted(n for n, e in registry.rigs().items() if e.calibration is not None)
-
-
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Calibrate, write the file and the report; return the summary."""
     entry = registry.rig_entry(args.rig)
@@ -186,7 +181,8 @@ def format_summary(s: dict[str, Any]) -> str:
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """The command line of ``rotor_calibrate`` (also for scripts: ``run(parse_args([...]))``)."""
     ap = argparse.ArgumentParser(prog="rotor_calibrate", description=__doc__.split("\n\n")[0])
-    ap.add_argument("rig", choices=calibrated_rigs(), help="which rig")
+    ap.add_argument("rig", choices=registry.rig_choices(ap.error, "calibration"),
+                    help="which rig")
     ap.add_argument("bags", nargs="+", help="bags of the rig (.mcap files or rosbag2 folders)")
     ap.add_argument("--out", required=True, help="calibrated plant parameter file to write")
     ap.add_argument("--report", help="folder for report.md, report.json and fit.png")

@@ -44,11 +44,7 @@ def format_summary(title: str, s: dict) -> str:
 
 def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     """The arguments ``rotor_sim`` and ``rig`` share: what to run, with which files."""
-    try:
-        names = registry.rig_names()
-    except registry.RegistryError as err:
-        ap.error(str(err))
-    ap.add_argument("rig", choices=names, help="which rig (rotor_base/registry.py)")
+    ap.add_argument("rig", choices=registry.rig_choices(ap.error), help="which rig (rotor_base/registry.py)")
     ap.add_argument("--scenario", help="scenario name from the rig's scenarios file, "
                     "config/<rig>_scenarios.yaml (default: pitch_disturbance for trms, "
                     "nominal for heli3dof)")
