@@ -44,7 +44,8 @@ def format_summary(title: str, s: dict) -> str:
 
 def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     """The arguments ``rotor_sim`` and ``rig`` share: what to run, with which files."""
-    ap.add_argument("rig", choices=registry.rig_choices(ap.error), help="which rig (rotor_base/registry.py)")
+    ap.add_argument("rig", choices=registry.rig_choices(ap.error),
+                    help="which rig (rotor_base/registry.py)")
     ap.add_argument("--scenario", help="scenario name from the rig's scenarios file, "
                     "config/<rig>_scenarios.yaml (default: pitch_disturbance for trms, "
                     "nominal for heli3dof)")
