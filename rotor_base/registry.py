@@ -50,8 +50,9 @@ class RigEntry:
     contract : RigContract
         Topics' joints and commands, sample period, voltage limits, watchdog.
     plant : str
-        ``module:attribute`` of the rig's :class:`rotor_plant.plant_node.PlantKind`: its
-        parameter, rig and reading classes and how a reading becomes a sample.
+        ``module:attribute`` of the rig's :class:`rotor_plant.emulated.PlantKind`: its
+        node name, parameter, rig and reading classes (a reading's ``ANGLES`` and
+        ``SPEEDS`` make the sample).
     node : str
         Module of the rig's plant node (run with ``python -m``).
     params : str
