@@ -31,6 +31,7 @@ def main() -> None:
             ("chatter.py", ["--quick"] if args.quick else []),
             ("lockstep.py", ["--duration", "10" if args.quick else "30"]),
             ("realtime.py", ["--duration", "20" if args.quick else "60"]),
+            ("decode.py", ["--duration", "20"] if args.quick else []),
             ("udp_driver.py", ["--scenarios", "pitch_disturbance"] if args.quick else [])]
     results = []
     for script, extra in plan:

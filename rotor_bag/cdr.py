@@ -3,8 +3,9 @@
 Every MCAP bag of the ``ros2`` profile carries, per channel, the full definition of its
 message type (the schema, ``ros2msg`` text or ``ros2idl``). The bag tools decode from it
 with ``rosbags``' pure-Python typesystem, so reviewing a bag needs no ROS installation
-(issue 26). Measured on a 60 s TRMS bag (150 184 messages, docs/recording.md): rosbags
-110 000 messages/s, ``mcap_ros2``'s decoder 87 000, rclpy's C type support 63 000.
+(issue 26). Measured on a 60 s TRMS bag (150 184 messages, docs/recording.md,
+``benchmarks/decode.py``): rosbags 110 000 messages/s, ``mcap_ros2``'s decoder 87 000,
+rclpy's C type support 63 000.
 
 The decoded messages are rosbags' dataclasses: the ROS field names, sequences of numbers
 as numpy arrays, ``byte`` fields as ``int``. :func:`fields` lists a message's fields
