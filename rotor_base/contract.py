@@ -105,6 +105,12 @@ MFC_STATE_NAMES = ("e1", "e1_dot", "e2", "e2_dot", "elevation_ref", "travel_ref"
                    "pitch_rate", "travel_rate", "saturated", "cos_guard", "thrust_guard",
                    "status", "model_updates")
 TOPIC_RLS_ESTIMATES = "rls_estimates"
+# The helicopter scenario's reference signals, published by the graph's reference_node
+# (rotor_control.reference_node) for any controller: sensor_msgs/JointState stamped with
+# the encoder sample it belongs to, ``position`` the reference model's outputs and
+# ``velocity`` their rates, for the joints REFERENCE_JOINTS.
+TOPIC_REFERENCE = "reference"
+REFERENCE_JOINTS = ("elevation", "travel")
 RLS_ESTIMATE_NAMES = (*(f"p{i}" for i in range(1, 14)), "trace_elevation", "trace_pitch",
                       "trace_travel", "lambda", "updates")
 # Numeric ``status`` of the controllers' state topics.
@@ -119,7 +125,8 @@ TOPIC_TYPES = {TOPIC_ENCODERS: "sensor_msgs/msg/JointState",
                TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
                TOPIC_TSMC_STATE: "sensor_msgs/msg/JointState",
                TOPIC_MFC_STATE: "sensor_msgs/msg/JointState",
-               TOPIC_RLS_ESTIMATES: "sensor_msgs/msg/JointState"}
+               TOPIC_RLS_ESTIMATES: "sensor_msgs/msg/JointState",
+               TOPIC_REFERENCE: "sensor_msgs/msg/JointState"}
 TOPIC_CLOCK = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 

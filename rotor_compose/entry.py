@@ -28,6 +28,7 @@ EXECUTABLES: dict[str, tuple[str, bool]] = {
     "heli3dof_node": ("rotor_plant.heli3dof.node:main", True),
     "mfc_node": ("rotor_control.mfc.node:main", True),
     "rls_node": ("rotor_ident.rls_node:main", True),
+    "reference_node": ("rotor_control.reference_node:main", True),
     "mcap_recorder": ("rotor_bag.recorder_node:main", True),
     "bag_replay": ("rotor_bag.replay_node:main", True),
     "foxglove_bridge": ("rotor_bag.foxglove_node:main", True),

@@ -19,6 +19,7 @@ from rotor_bag.reader import read_bag
 from rotor_base.paramspec import load_ros_params
 from rotor_base.registry import RegistryError
 from rotor_compose.bringup.launch_graph import executable_of, launch_nodes
+from rotor_compose.entry import EXECUTABLES
 
 #: What only rig's run gives the plant (launch_graph's docstring).
 RIG_ONLY = {"stop_after", "await_subscribers", "await_clock", "lockstep_acked"}
@@ -63,7 +64,11 @@ def test_every_launched_executable_is_one_of_the_package() -> None:
         for mode in ("realtime", "lockstep"):
             for n in launch_nodes(rig, mode, adaptation="integral" if rig != "trms"
                                   else "none"):
-                assert Path(n.params_file).parent == CONFIG
+                assert n.executable in EXECUTABLES
+                # A shipped file, or none (the reference node: all its values beside it).
+                assert n.params_file is None or Path(n.params_file).parent == CONFIG
+            if rig == "heli3dof":      # the reference on a topic, in every helicopter graph
+                assert "reference_node" in [n.executable for n in launch_nodes(rig, mode)]
     with pytest.raises(RegistryError, match=r"no executable runs 'rotor_base\.contract'"):
         executable_of("rotor_base.contract")
     with pytest.raises(RegistryError, match="mode 'fast': expected realtime or lockstep"):

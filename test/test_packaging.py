@@ -17,9 +17,9 @@ import yaml
 from conftest import ROOT
 
 EXECUTABLES = ["trms_node", "tsmc_node", "law_node", "heli3dof_node", "mfc_node", "rls_node",
-               "mcap_recorder", "bag_replay", "foxglove_bridge", "rotor_analysis", "rotor_sim",
-               "rig", "bag_review", "bag_repair", "trms_udp_driver", "trms_udp_firmware",
-               "trms_udp_pair"]
+               "reference_node", "mcap_recorder", "bag_replay", "foxglove_bridge",
+               "rotor_analysis", "rotor_sim", "rig", "bag_review", "bag_repair",
+               "trms_udp_driver", "trms_udp_firmware", "trms_udp_pair"]
 
 
 def test_package_xml_is_format_3_ament_python() -> None:

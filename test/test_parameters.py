@@ -50,10 +50,9 @@ def test_every_node_takes_an_integer_for_a_float(module, params, name, value, ro
     import importlib
 
     factory = getattr(importlib.import_module(module), FACTORY[module])
-    # The identifier has no real-time thread (no realtime_priority to set).
     with ros_args_in_process(ros_env, monkeypatch, module, "--params-file",
                              str(CONFIG / params), "-p", f"{name}:={value}",
-                             realtime=module != "rotor_ident.rls_node"):
+                             realtime=module not in NO_REALTIME):
         node = factory()
         try:
             got = node.get_parameter(name).value
@@ -93,13 +92,20 @@ BAD = [
     ("rotor_control.tsmc.node", None, [], ["linearization.A", "config/tsmc.yaml"]),
     ("rotor_plant.trms.node", "MISSPELLED", [], ["trms_nod", "misspelling", "trms_node"]),
     ("rotor_plant.trms.node", "OTHER_NODE", [], ["no section for node 'trms_node'"]),
+    ("rotor_control.reference_node", None, ["-p", "reference_start:=sideways"],
+     ["reference_start", "'sideways'", "'measured' or 'zero'"]),
+    ("rotor_control.reference_node", None, ["-p", "reference.poles_travel:=[-1.0, -2.0]"],
+     ["reference.poles_travel", "2 numbers", "expected 4"]),
 ]
 
+
+# The nodes without a real-time thread (no realtime_priority to set).
+NO_REALTIME = {"rotor_ident.rls_node", "rotor_control.reference_node"}
 
 # What a node's main() builds (rotor_ros.runner.run_node calls it inside rclpy.init).
 FACTORY = {"rotor_plant.trms.node": "make_node", "rotor_plant.heli3dof.node": "make_node",
            "rotor_control.tsmc.node": "TsmcNode", "rotor_control.mfc.node": "MfcNode",
-           "rotor_ident.rls_node": "RlsNode"}
+           "rotor_ident.rls_node": "RlsNode", "rotor_control.reference_node": "ReferenceNode"}
 
 
 def _argv(params: str | None, args: list[str], tmp_path: Path) -> list[str]:
@@ -126,7 +132,8 @@ def test_bad_parameters_are_refused_naming_the_value_and_what_was_expected(
     import importlib
 
     factory = getattr(importlib.import_module(module), FACTORY[module])
-    with (ros_args_in_process(ros_env, monkeypatch, module, *_argv(params, args, tmp_path)),
+    with (ros_args_in_process(ros_env, monkeypatch, module, *_argv(params, args, tmp_path),
+                              realtime=module not in NO_REALTIME),
           pytest.raises(ConfigError) as err):
         factory().destroy_node()
     text = " ".join(str(err.value).split())

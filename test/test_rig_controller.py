@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import RIG_RUN_GUARD, ROOT, leftover_nodes, run_cli
+from test_reference_topic import reference_by_stamp
 
 from rotor_compose.bringup import cli as rig
 from rotor_compose.bringup.rig_user import controller_command
@@ -66,6 +67,10 @@ def test_a_helicopter_law_runs_over_dds_in_lockstep_as_simulate_runs_it(ros_env,
                "saturation_fraction", "chatter")
     for key in figures:
         assert s[key] == offline.summary[key], key
+    # The graph published the reference the figures measure against, at every sample.
+    enc, ref = reference_by_stamp(bag)
+    assert [ns for ns, _ in ref] == sorted(enc)
+    np.testing.assert_array_equal([list(m.position) for _, m in ref], rows[:, 4:6])
     # The bag has no mfc_state: review rebuilds the reference rig stored in the run info
     # and pairs the commands as rig's monitor does, and gives the same figures and a plot.
     review = run_cli(review_fit.main, str(bag), "--json", "--plot", str(tmp_path / "r.png"))

@@ -43,6 +43,7 @@ from rotor_compose.bringup.graph_run import (
     Text,
     graph_env,
     recorder_proc,
+    reference_proc,
     run_graph,
 )
 from rotor_compose.bringup.recording_check import recording_gaps
@@ -163,8 +164,12 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     others = [NodeProc("rotor_control.mfc.node", mfc_file,
                        {**scenario.controller, "adaptation": adaptive,
                         "motors_held_after": setup.node.command_timeout,
-                        **({"wait_for_estimates": True} if in_step else {})})]
-    topics = {"encoders": "position", contract.TOPIC_MFC_STATE: "position"}
+                        **({"wait_for_estimates": True} if in_step else {})}),
+              # Any reader's reference, as the controller is told it.
+              reference_proc(contract.HELI3DOF.namespace,
+                             {**load_ros_params(mfc_file, "mfc_node"), **scenario.controller})]
+    topics = {"encoders": "position", contract.TOPIC_MFC_STATE: "position",
+              contract.TOPIC_REFERENCE: "position"}
     if adaptive:
         ns = contract.HELI3DOF.namespace
         others.append(NodeProc("rotor_ident.rls_node", rls_file,

@@ -164,6 +164,16 @@ def recorder_proc(path: str, overwrite: bool, run: dict[str, Any] | None = None)
     return NodeProc("rotor_bag.recorder_node", None, overrides, fqn=f"/{RECORDER_NAME}")
 
 
+def reference_proc(namespace: str, params: dict[str, Any]) -> NodeProc:
+    """The reference node of a helicopter graph (``rotor_control.reference_node``), told
+    the reference the controller is told: the ``reference.*`` and ``reference_start`` of
+    the flat controller parameters ``params``. The plant waits for it to subscribe."""
+    told = {k: v for k, v in params.items()
+            if k.startswith("reference.") or k == "reference_start"}
+    return NodeProc("rotor_control.reference_node", None, told,
+                    fqn=f"{namespace}/reference_node")
+
+
 RECORDER_NAME = "mcap_recorder"
 STALL_S = 30.0       # lock-step past its nominal time: no new sample for this long = stalled
 POLL_S = 0.02       # how often the run loop polls the processes [s]

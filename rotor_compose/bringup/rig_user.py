@@ -39,7 +39,14 @@ from rotor_base.protocols import load_controller
 from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.resources import default_config
 from rotor_base.stamps import stamp_seconds
-from rotor_compose.bringup.graph_run import Graph, NodeProc, Summary, Text, plant_status
+from rotor_compose.bringup.graph_run import (
+    Graph,
+    NodeProc,
+    Summary,
+    Text,
+    plant_status,
+    reference_proc,
+)
 from rotor_compose.simulation import heli_loop, trms_loop
 from rotor_compose.simulation.any_controller import (
     HELI_COLUMNS,
@@ -276,7 +283,11 @@ def user_heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     graph = Graph(contract.HELI3DOF.namespace,
                   NodeProc("rotor_plant.heli3dof.node", plant_file,
                            {**scenario.plant, "seed": args.seed}),
-                  [NodeProc("", None, told, command=cmd)], {"encoders": "position"},
+                  [NodeProc("", None, told, command=cmd),
+                   reference_proc(contract.HELI3DOF.namespace,
+                                  {**told, "reference_start": mfc_flat.get("reference_start",
+                                                                           "measured")})],
+                  {"encoders": "position", contract.TOPIC_REFERENCE: "position"},
                   lambda m: heli_contract_rows(m, limits, reference), scenario.duration,
                   extra=_judged,
                   run={"rig": "heli3dof", "scenario": scenario.name, "seed": args.seed,
