@@ -16,6 +16,7 @@ their rates are its set-points; pitch is steered to 0 about them).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,21 +62,33 @@ class HeliLqr:
         self.ts = ctx.sample_period
         self.low, self.high = np.array(ctx.voltage_limits, dtype=float).T
         self.smooth = math.exp(-float(g["rate_cutoff"]) * self.ts)
-        self.ref = TrackingReference(ctx.reference)
+        # Without a reference in the context the reference comes with each sample
+        # (command_with: the graph's reference topic, examples/heli_lqr_node.py).
+        self.ref = TrackingReference(ctx.reference) if ctx.reference is not None else None
         self.previous: np.ndarray | None = None
         self.rates = np.zeros(3)
         self.integral = np.zeros(2)
 
     def command_for(self, sample: Sample) -> LqrOutput:
         """The command answering ``sample`` (elevation, pitch, travel [rad])."""
+        if self.ref is None:
+            raise ValueError("HeliLqr.command_for needs the scenario's reference in its "
+                             "context (ctx.reference); without it, call command_with")
+        r = self.ref.step(sample.t, float(sample.angles[0]), float(sample.angles[2]))
+        return self.command_with(sample, r.outputs, r.rates)
+
+    def command_with(self, sample: Sample, outputs: Sequence[float],
+                     rates: Sequence[float]) -> LqrOutput:
+        """The command answering ``sample`` with the reference given: ``outputs`` the
+        reference model's elevation and travel [rad], ``rates`` theirs [rad/s] (what
+        ``/heli3dof/reference`` carries; ``examples/heli_lqr_node.py``)."""
         angles = np.array(sample.angles, dtype=float)
-        r = self.ref.step(sample.t, float(angles[0]), float(angles[2]))
         if self.previous is not None:
             raw = (angles - self.previous) / self.ts
             self.rates = self.smooth * self.rates + (1.0 - self.smooth) * raw
         self.previous = angles
-        e = np.array([angles[0] - r.outputs[0], self.rates[0] - r.rates[0], angles[1],
-                      self.rates[1], angles[2] - r.outputs[1], self.rates[2] - r.rates[1]])
+        e = np.array([angles[0] - outputs[0], self.rates[0] - rates[0], angles[1],
+                      self.rates[1], angles[2] - outputs[1], self.rates[2] - rates[1]])
         u = self.u0 - self.K @ np.concatenate([e, self.integral])
         v = np.clip(u, self.low, self.high)
         saturated = bool(np.any(v != u))

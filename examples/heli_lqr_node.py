@@ -1,18 +1,20 @@
 """The helicopter's example LQR as a plain rclpy node, written from docs/contract.md alone
 (no kit): the helicopter's twin of ``examples/trms_lqr_node.py``.
 
-    PYTHONPATH=. python examples/heli_lqr_node.py --ros-args \
-        --params-file config/mfc.yaml -r __node:=mfc_node    # its reference.* section
     PYTHONPATH=. rig heli3dof --controller "python examples/heli_lqr_node.py" --mode lockstep
 
 What any node needs to be a controller of the helicopter: subscribe ``encoders``
 (RELIABLE, VOLATILE: the plant starts once the node that publishes ``motor_voltage``
 subscribes them; the rig has no tachometers), answer each sample once with
-``motor_voltage`` (``data = [front, back]`` in V), and track the scenario's reference:
-``rig heli3dof --controller`` hands it over as the parameters ``reference.*`` (the names
-of ``config/mfc.yaml``'s ``reference`` section), which this node declares with the
-paper's values as defaults. ``examples/heli_lqr.py`` is the same law on the controller
-kit (``heli_law_node``); this is the long way, for a node that cannot use the kit.
+``motor_voltage`` (``data = [front, back]`` in V), and track the scenario's reference,
+which the graph publishes on ``reference`` (``reference_node``: one JointState per
+sample, stamped with it, the reference model's elevation and travel in ``position``,
+their rates in ``velocity``; TRANSIENT_LOCAL, so a reader that matched late still gets
+the first). This node pairs the two by stamp and answers a sample once its reference
+has come, so in lock-step it waits for it; it knows nothing of the reference model.
+``examples/heli_lqr.py`` is the same law on the controller kit (``heli_law_node``, which
+computes the reference itself); this is the long way, for a node that cannot use the
+kit.
 """
 
 from __future__ import annotations
@@ -22,55 +24,64 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from examples.heli_lqr import HeliLqr
 from rotor_base import contract
 from rotor_base.protocols import ControllerContext, Sample
-from rotor_base.reference_model import ReferenceParams, SquareWave
 
-WAVE = ("initial", "start", "half_period", "first", "second")
+
+def _stamp(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 class HeliLqrNode(Node):
-    """Answers each encoder sample with the LQR's command."""
+    """Answers each encoder sample with the LQR's command, once its reference is here."""
 
     def __init__(self) -> None:
         super().__init__("lqr_node", namespace="/heli3dof")
         ts = float(self.declare_parameter("sample_period", 0.002).value)
-        paper = ReferenceParams()
-
-        def number(name: str, default: float) -> float:
-            return float(self.declare_parameter(f"reference.{name}", default).value)
-
-        def poles(name: str, default: tuple[float, ...]) -> tuple[float, ...]:
-            value = self.declare_parameter(f"reference.{name}", list(default)).value
-            return tuple(float(v) for v in value)
-
-        reference = ReferenceParams(
-            poles_elevation=poles("poles_elevation", paper.poles_elevation),
-            poles_travel=poles("poles_travel", paper.poles_travel),
-            elevation=SquareWave(**{k: number(f"elevation.{k}", getattr(paper.elevation, k))
-                                    for k in WAVE}),
-            travel=SquareWave(**{k: number(f"travel.{k}", getattr(paper.travel, k))
-                                 for k in WAVE}))
         ctx = ControllerContext("heli3dof", contract.HELI3DOF, ts,
-                                contract.HELI3DOF.voltage_limits, (0.0, 0.0, 0.0),
-                                reference=reference)
+                                contract.HELI3DOF.voltage_limits, (0.0, 0.0, 0.0))
         self.law = HeliLqr(ctx)
+        # Samples and references not yet answered, by stamp [ns].
+        self.samples: dict[int, JointState] = {}
+        self.refs: dict[int, JointState] = {}
+        self.last = -1
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        ref_qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub = self.create_publisher(Float64MultiArray, "motor_voltage", qos)
+        self.create_subscription(JointState, "reference", self.on_reference, ref_qos)
         self.create_subscription(JointState, "encoders", self.on_encoders, qos)
 
     def on_encoders(self, msg: JointState) -> None:
-        """One sample, one answer."""
-        names = list(msg.name)
-        angles = tuple(msg.position[names.index(j)] for j in contract.HELI3DOF.encoder_joints)
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        out = self.law.command_for(Sample(t, angles))
-        self.pub.publish(Float64MultiArray(data=list(out.voltage)))
+        """A sample: answered when its reference is here."""
+        self.samples[_stamp(msg)] = msg
+        self.answer()
+
+    def on_reference(self, msg: JointState) -> None:
+        """The reference of a sample."""
+        self.refs[_stamp(msg)] = msg
+        self.answer()
+
+    def answer(self) -> None:
+        """One answer per sample that has its reference, oldest first."""
+        for ns in sorted(self.samples.keys() & self.refs.keys()):
+            msg, ref = self.samples.pop(ns), self.refs.pop(ns)
+            names = list(msg.name)
+            angles = tuple(msg.position[names.index(j)]
+                           for j in contract.HELI3DOF.encoder_joints)
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            out = self.law.command_with(Sample(t, angles), ref.position, ref.velocity)
+            self.pub.publish(Float64MultiArray(data=list(out.voltage)))
+            self.last = ns
+        # In real time a sample or its reference can be lost: what is older than the
+        # newest sample answered can no longer be answered.
+        self.samples = {k: v for k, v in self.samples.items() if k > self.last}
+        self.refs = {k: v for k, v in self.refs.items() if k > self.last}
 
 
 def main() -> None:

@@ -38,7 +38,7 @@ from rotor_base.reference_model import ReferenceParams, TrackingReference
 from rotor_base.stamps import msg_seconds
 from rotor_ros.messages import joint_state, pick
 from rotor_ros.params import declare_and_load
-from rotor_ros.qos import contract_qos
+from rotor_ros.qos import contract_qos, reference_qos
 from rotor_ros.runner import run_node
 
 _READ = ("elevation", "travel")      # the encoder joints the model starts from
@@ -69,8 +69,12 @@ class ReferenceNode(Node):
                                        start_measured=node.reference_start == "measured")
         self.counts = {"samples": 0, "bad_samples": 0}
         qos = contract_qos()
+        # Transient local: a controller's reader that matches this writer only after the
+        # first samples (discovery is slow on a loaded machine; the plant waits for the
+        # readers of its own samples, not for this link) still gets them, in order, from
+        # the writer's history; a volatile reader (the recorder, a viewer) matches too.
         self.pub = self.create_publisher(JointState, contract.TOPIC_REFERENCE,
-                                         contract_qos(contract.PUBLISHER_DEPTH))
+                                         reference_qos())
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
                                               qos)
         # Every sample is answered, late or not (the signals are a function of the stamps,

@@ -159,7 +159,7 @@ def test_the_plain_rclpy_example_is_the_kit_example_sample_for_sample(ros_env,
 @pytest.mark.slow
 def test_the_plain_rclpy_helicopter_example_is_the_kit_example_sample_for_sample(
         ros_env, tmp_path) -> None:
-    """examples/heli_lqr_node.py (no kit; told the reference as reference.* by rig) and
+    """examples/heli_lqr_node.py (no kit; the reference from the graph's topic) and
     examples.heli_lqr:HeliLqr offline: the same law, so in lock-step the same rows."""
     from examples.heli_lqr import HeliLqr
 
