@@ -156,6 +156,11 @@ class LawEntry:
     graph : str or None
         ``module:function`` of ``rig``'s graph of this law, ``f(args) -> (Graph, summary,
         text)``; ``None``: the controller through ``law_node`` (the rig's user graph).
+    answers : (str, tuple of str) or None
+        Its node's state topic, stamped with the sample each message answers, and the
+        names of the command sent among its values (``("tsmc_state", ("voltage_main",
+        "voltage_tail"))``): what pairs a bag's commands with its samples exactly
+        (``rotor_calibrate``); ``None``: the law publishes none.
     """
 
     name: str
@@ -165,6 +170,7 @@ class LawEntry:
     config: str | None = None
     offline: str | None = None
     graph: str | None = None
+    answers: tuple[str, tuple[str, ...]] | None = None
 
 
 BUILT_IN_RIGS: tuple[RigEntry, ...] = (
@@ -196,10 +202,12 @@ BUILT_IN_RIGS: tuple[RigEntry, ...] = (
 BUILT_IN_LAWS: tuple[LawEntry, ...] = (
     LawEntry("tsmc", "trms", "rotor_control.tsmc.controller:TsmcController",
              "rotor_control.tsmc.node", "tsmc.yaml", "rotor_compose.simulation.cli:run_trms",
-             "rotor_compose.bringup.cli:trms_graph"),
+             "rotor_compose.bringup.cli:trms_graph",
+             (contract.TOPIC_TSMC_STATE, ("voltage_main", "voltage_tail"))),
     LawEntry("mfc", "heli3dof", "rotor_control.mfc.controller:MfcController",
              "rotor_control.mfc.node", "mfc.yaml", "rotor_compose.simulation.cli:run_heli",
-             "rotor_compose.bringup.cli:heli_graph"),
+             "rotor_compose.bringup.cli:heli_graph",
+             (contract.TOPIC_MFC_STATE, ("voltage_front", "voltage_back"))),
 )
 
 

@@ -146,7 +146,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     write_calibrated(nominal_file, args.out, entry.node_name, values, notes, header)
     summary = {"rig": args.rig,
                "bags": [{"path": str(r.path), "sha256": r.sha256, "duration": r.duration,
-                         "recorded_by": r.version} for r in records],
+                         "usable_fraction": float(r.valid.mean()), "unusable": r.unusable,
+                         "commands_paired_by": r.paired_by, "recorded_by": r.version}
+                        for r in records],
                "recorded_by": versions, "calibrated_by": me, "model": parts["model"],
                "nominal_file": nominal_file, "nominal_sha256": nominal_digest,
                "out": args.out, "wall_time": wall, **result.as_dict(),

@@ -2,9 +2,12 @@
 
 A real rig's bag has the encoders, the tachometers (TRMS) and the motor
 voltages that went to the rig, plus the recorder's provenance record. That is
-all :func:`load_record` takes: never the emulator's state, never the plant
-node's stored parameters (a driver's would not be the physics). Bags are
-files or rosbag2 folders (``metadata.yaml`` beside one ``.mcap``).
+all :func:`load_record` takes, with one record of the controller's where it
+exists: the command it sent for each sample, stamped with that sample (our
+controllers' state topics), which pairs the commands with the samples exactly. Never
+the emulator's state, never the plant node's stored parameters (a driver's would not
+be the physics). Bags are files or rosbag2 folders (``metadata.yaml`` beside one
+``.mcap``).
 """
 
 from __future__ import annotations
@@ -55,6 +58,14 @@ class RigRecord:
     valid : ndarray of bool, shape (N,)
         Sample k is usable: finite readings, sample k+1 recorded, its command
         recorded. A fit replays only runs of valid samples.
+    paired_by : str
+        How the commands were paired with the samples: the stamps of the controller's
+        state topic (``"stamps of /trms/tsmc_state"``) or the publish order
+        (:func:`pair_by_publish_order`).
+    unusable : dict of str to int
+        Why samples are not usable, by reason (a sample may have several):
+        ``readings`` (not finite), ``next_sample`` (the next sample not recorded),
+        ``command`` (no command paired with it).
     version : dict
         The recorder's provenance record (project version, git commit, command).
     sha256 : str
@@ -69,6 +80,8 @@ class RigRecord:
     valid: NDArray[np.bool_]
     version: dict[str, str] = field(default_factory=dict)
     sha256: str = ""
+    paired_by: str = ""
+    unusable: dict[str, int] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -108,11 +121,14 @@ def resolve_bag(path: str | Path) -> Path:
 def load_record(path: str | Path, rig: str) -> RigRecord:
     """Read one bag of ``rig`` into a :class:`RigRecord`.
 
-    Commands are put on the sample grid by the messages' publish times (the
-    source timestamps the recorder stores): a command published after sample
-    k (and before k+1) is taken as applied from sample k on, which is what the
-    plant does in lock-step and, to within the controller's latency, in real
-    time.
+    Commands are put on the sample grid by the stamp of the sample they answer,
+    where the controller says it: our controllers publish, stamped with each sample,
+    the command they sent for it (``tsmc_state``, ``mfc_state``: the law's
+    ``answers`` in the registry). A bag without such a topic (a user's controller)
+    is paired by the publish times the recorder stores
+    (:func:`pair_by_publish_order`). Either way the command paired with sample k is
+    taken as applied from sample k on, which is what the plant does in lock-step and,
+    to within the controller's latency, in real time.
 
     Raises
     ------
@@ -174,25 +190,62 @@ def record_of(bag: BagContents, mcap: Path, rig: str) -> RigRecord:
     y = np.column_stack(columns)
     order = np.argsort(stamps, kind="stable")
     stamps, log_times, y = stamps[order], log_times[order], y[order]
-    u, has_cmd = _commands_on_grid(bag, f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}", log_times,
-                                   mcap)
+    steps = np.diff(stamps)
+    ts = float(np.median(steps)) if len(steps) else 0.0
+    by_stamp = _answers_by_stamp(bag, ns, rig, stamps)
+    if by_stamp is not None:
+        u, has_cmd, paired_by = by_stamp
+    else:
+        u, has_cmd = _commands_on_grid(bag, f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}",
+                                       log_times, ts, mcap)
+        paired_by = "publish order"
     # A sample is usable when its readings are finite, the next sample is the next one
     # on the grid (nothing lost in between: a recorder under load can drop messages)
     # and the command that answered it was recorded.
-    steps = np.diff(stamps)
-    ts = float(np.median(steps)) if len(steps) else 0.0
     contiguous = np.append(np.abs(steps - ts) <= 0.25 * ts, False)
-    valid = np.all(np.isfinite(y), axis=1) & contiguous & has_cmd
+    finite = np.all(np.isfinite(y), axis=1)
+    valid = finite & contiguous & has_cmd
+    # The last sample has no next one by nature: not a reason.
+    unusable = {"readings": int(np.sum(~finite)), "next_sample": int(np.sum(~contiguous[:-1])),
+                "command": int(np.sum(~has_cmd))}
     if valid.mean() < 0.5:
+        why = ", ".join(f"{n} without {what}" for what, n in (
+            ("finite readings", unusable["readings"]),
+            ("the next sample", unusable["next_sample"]),
+            ("a command paired (" + paired_by + ")", unusable["command"])) if n)
         raise CalibrationDataError(f"bag '{mcap}': only {100 * valid.mean():.1f} % of the "
-                                   "samples are usable (readings, the next sample and the "
-                                   "command all recorded)")
+                                   f"{len(valid)} samples are usable: {why}")
     t = (stamps - stamps[0]) * 1e-9
-    return RigRecord(mcap, rig, t, y, u, valid, provenance(bag), file_digest(mcap))
+    return RigRecord(mcap, rig, t, y, u, valid, provenance(bag), file_digest(mcap),
+                     paired_by, unusable)
+
+
+def _answers_by_stamp(bag: BagContents, ns: str, rig: str, stamps: NDArray[np.int64]
+                      ) -> tuple[Array, NDArray[np.bool_], str] | None:
+    """The command sent for each sample, from a controller's state topic stamped with the
+    sample it answers (the rig's laws' ``answers`` in the registry); ``None`` when the
+    bag has no such topic."""
+    for law in registry.rig_entry(rig).laws:
+        answers = registry.law_entry(law).answers
+        topic = f"{ns}/{answers[0]}" if answers is not None else ""
+        if answers is None or topic not in bag.messages:
+            continue
+        t_ns, series = named_series(bag, topic, "position")
+        if len(t_ns) == 0 or any(n not in series for n in answers[1]):
+            continue
+        values = np.column_stack([series[n] for n in answers[1]])
+        order = np.argsort(t_ns, kind="stable")
+        t_ns, values = t_ns[order], values[order]
+        idx = np.minimum(np.searchsorted(t_ns, stamps), len(t_ns) - 1)
+        has = (t_ns[idx] == stamps) & np.all(np.isfinite(values[idx]), axis=1)
+        u = np.zeros((len(stamps), values.shape[1]))
+        u[has] = values[idx[has]]
+        return u, has, f"stamps of {topic}"
+    return None
 
 
 def _commands_on_grid(bag: BagContents, topic: str, sample_log: NDArray[np.int64],
-                      mcap: Path) -> tuple[Array, NDArray[np.bool_]]:
+                      ts: float, mcap: Path) -> tuple[Array, NDArray[np.bool_]]:
     msgs = decode(bag, topic) if topic in bag.messages else []
     if not msgs:
         raise CalibrationDataError(f"bag '{mcap}': no commands on {topic}: a calibration "
@@ -205,10 +258,54 @@ def _commands_on_grid(bag: BagContents, topic: str, sample_log: NDArray[np.int64
     cmd_log, values = cmd_log[keep], values[keep]
     order = np.argsort(cmd_log, kind="stable")
     cmd_log, values = cmd_log[order], values[order]
-    # Sample k's command: the last one published after sample k and before sample k+1.
-    nxt = np.append(sample_log[1:], np.iinfo(np.int64).max)
-    j = np.searchsorted(cmd_log, nxt, side="left") - 1
-    has = (j >= 0) & (cmd_log[np.maximum(j, 0)] >= sample_log)
+    j = pair_by_publish_order(sample_log, cmd_log, round(ts / 2))
+    has = j >= 0
     u = np.zeros((len(sample_log), 2))
     u[has] = values[j[has]]
     return u, has
+
+
+def pair_by_publish_order(samples: NDArray[np.int64], commands: NDArray[np.int64],
+                          burst: int) -> NDArray[np.int64]:
+    """Which command answered each sample, from publish times alone.
+
+    The rule for a bag whose controller does not stamp its answers. Samples published
+    less than ``burst`` [ns] apart (half a sample period) came in one burst (a link that
+    delivers several samples at once); a controller answers each, in order, after the
+    burst. So a command answers the oldest sample of the newest burst published before
+    it that has no answer yet, and, when all have one, replaces the newest one's
+    answer (the last command before the next burst counts, as the plant applies the
+    last it receives). Outside bursts this is: the last command published after
+    sample k and before sample k+1 answers k. A sample the controller did not answer
+    (stale, lost on its way) in a burst shifts the answers of that burst only.
+
+    Parameters
+    ----------
+    samples : ndarray of int, shape (N,)
+        The samples' publish times [ns], in the order of their stamps.
+    commands : ndarray of int, shape (M,)
+        The commands' publish times [ns], sorted.
+    burst : int
+        Samples published closer than this [ns] are one burst.
+
+    Returns
+    -------
+    ndarray of int, shape (N,)
+        Index into ``commands`` of each sample's command, -1 for none.
+    """
+    out = np.full(len(samples), -1, dtype=np.int64)
+    if len(samples) == 0:
+        return out
+    # Bursts: runs of samples each published less than `burst` after the previous one.
+    starts = np.flatnonzero(np.append(True, np.diff(samples) >= burst))
+    ends = np.append(starts[1:], len(samples))
+    first_pub = samples[starts]
+    for c, t_c in enumerate(commands.tolist()):
+        b = int(np.searchsorted(first_pub, t_c, side="right")) - 1
+        if b < 0:
+            continue                      # a command before any sample answers none
+        lo, hi = int(starts[b]), int(ends[b])
+        hi = lo + int(np.searchsorted(samples[lo:hi], t_c, side="right"))
+        free = np.flatnonzero(out[lo:hi] < 0)
+        out[lo + int(free[0]) if len(free) else hi - 1] = c
+    return out

@@ -58,6 +58,19 @@ STRUCTURAL = (
 )
 
 
+def _stretches(records: Sequence[RigRecord]) -> str:
+    """Per bag, its usable share and longest unbroken stretch of usable samples, in
+    words (for a fit that found too few windows)."""
+    out = []
+    for r in records:
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], r.valid.astype(int), [0]])))
+        runs = edges[1::2] - edges[0::2]
+        longest = float(runs.max()) * float(np.median(np.diff(r.t))) if len(runs) else 0.0
+        out.append(f"{r.path.name}: {100 * r.valid.mean():.1f} % usable, longest stretch "
+                   f"{longest:.2f} s")
+    return "; ".join(out)
+
+
 @dataclass(frozen=True)
 class HeliFitOptions:
     """Choices of the helicopter fit (``rotor_calibrate heli3dof`` options)."""
@@ -128,7 +141,9 @@ class HeliCalibration:
             w = np.concatenate([pa[axis][1] for pa in per_axis])
             if len(w) < 3 * len(idx):
                 raise ConfigError(f"{len(w)} usable windows for the {AXES[axis][0]} axis: "
-                                  "expected many more (is the rig on a stop all the time?)")
+                                  f"expected many more ({_stretches(self.records)}; a "
+                                  "window needs an unbroken stretch of samples, readings "
+                                  "and commands; or is the rig on a stop all the time?)")
             p0 = self.nominal[list(idx)]
             prior = np.array([o.prior_disturbance if j >= 10 else
                               o.prior_rel * max(abs(self.nominal[j]), 1e-3) for j in idx])

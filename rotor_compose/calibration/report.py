@@ -16,6 +16,11 @@ from rotor_compose.calibration.fit import IDENTIFIED_FACTOR, FitResult
 Array = NDArray[np.float64]
 
 
+# RigRecord.unusable's reasons, as the report says them.
+WHY = {"readings": "readings not finite", "next_sample": "next sample not recorded",
+       "command": "no command paired"}
+
+
 def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file: str,  # noqa: PLR0913, PLR0917 (the report's parts)
                 result: FitResult, structural: Sequence[str], rms: dict[str, Any],
                 calibrated_by: str = "", nominal_sha256: str = "") -> str:
@@ -30,11 +35,14 @@ def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file
              f"`{nominal_file}`" + (f", sha256 `{nominal_sha256}`" if nominal_sha256 else "")
              + "." + (f" Calibrated by {calibrated_by}." if calibrated_by else ""), "",
              "## Bags", "",
-             "| bag | sha256 | duration [s] | samples | recorded by (version, git) | command |",
-             "|---|---|---|---|---|---|"]
+             "| bag | sha256 | duration [s] | samples | usable | unusable: why (samples) | "
+             "commands paired by | recorded by (version, git) | command |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         v = r.version
+        why = ", ".join(f"{n} {WHY[k]}" for k, n in r.unusable.items() if n) or "-"
         lines.append(f"| `{r.path}` | `{r.sha256 or '-'}` | {r.duration:.1f} | {len(r.t)} | "
+                     f"{100 * r.valid.mean():.1f} % | {why} | {r.paired_by or '-'} | "
                      f"{v.get('version', '?')}, {v.get('git', '?') or '-'} | "
                      f"`{v.get('command', '?')}` |")
     if any(not r.version for r in records):
