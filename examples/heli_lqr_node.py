@@ -6,7 +6,9 @@
 What any node needs to be a controller of the helicopter: subscribe ``encoders``
 (RELIABLE, VOLATILE: the plant starts once the node that publishes ``motor_voltage``
 subscribes them; the rig has no tachometers), answer each sample once with
-``motor_voltage`` (``data = [front, back]`` in V), and track the scenario's reference,
+``motor_voltage`` (``data = [front, back]`` in V; the samples subscribed only once the
+plant's reader of ``motor_voltage`` is matched, so that the first answer reaches it), and
+track the scenario's reference,
 which the graph publishes on ``reference`` (``reference_node``: one JointState per
 sample, stamped with it, the reference model's elevation and travel in ``position``,
 their rates in ``velocity``; TRANSIENT_LOCAL, so a reader that matched late still gets
@@ -55,7 +57,24 @@ class HeliLqrNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub = self.create_publisher(Float64MultiArray, "motor_voltage", qos)
         self.create_subscription(JointState, "reference", self.on_reference, ref_qos)
-        self.create_subscription(JointState, "encoders", self.on_encoders, qos)
+        self.join_when_the_plant_hears(
+            lambda: self.create_subscription(JointState, "encoders", self.on_encoders, qos))
+
+    def join_when_the_plant_hears(self, subscribe) -> None:
+        """Call ``subscribe`` (which creates the sample subscriptions) once every reader
+        of ``motor_voltage``, the plant's among them, is matched by our publisher: the
+        plant starts once our sample readers match, and an answer sent before our
+        writer matched its reader would reach nobody (docs/contract.md, lock-step)."""
+        def check() -> None:
+            plant = {(i.node_namespace, i.node_name) for i in
+                     self.get_publishers_info_by_topic(self.resolve_topic_name("encoders"))}
+            readers = {(i.node_namespace, i.node_name) for i in
+                       self.get_subscriptions_info_by_topic(
+                           self.resolve_topic_name("motor_voltage"))}
+            if plant & readers and self.pub.get_subscription_count() >= len(readers):
+                timer.cancel()
+                subscribe()
+        timer = self.create_timer(0.01, check)
 
     def on_encoders(self, msg: JointState) -> None:
         """A sample: answered when its reference is here."""

@@ -6,9 +6,10 @@
 What any node needs to be a controller of the rig: subscribe ``encoders`` and
 ``tachometers`` (RELIABLE, VOLATILE: the plant starts once the node that publishes
 ``motor_voltage`` subscribes both), pair them by stamp, answer each sample once with
-``motor_voltage`` (``data = [main, tail]`` in V). ``examples/trms_lqr.py`` does the same
-through the controller kit in a dozen lines; this is the long way, for a node that cannot
-use the kit (another language, an existing node).
+``motor_voltage`` (``data = [main, tail]`` in V); subscribe the samples only once the
+plant's reader of ``motor_voltage`` is matched, so that the first answer reaches it.
+``examples/trms_lqr.py`` does the same through the controller kit in a dozen lines; this
+is the long way, for a node that cannot use the kit (another language, an existing node).
 """
 
 from __future__ import annotations
@@ -43,8 +44,25 @@ class LqrNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, "motor_voltage", qos)
         self.encoders: dict[tuple[int, int], JointState] = {}
         self.tachometers: dict[tuple[int, int], JointState] = {}
-        self.create_subscription(JointState, "encoders", self.on_encoders, qos)
-        self.create_subscription(JointState, "tachometers", self.on_tachometers, qos)
+        self.join_when_the_plant_hears(lambda: (
+            self.create_subscription(JointState, "encoders", self.on_encoders, qos),
+            self.create_subscription(JointState, "tachometers", self.on_tachometers, qos)))
+
+    def join_when_the_plant_hears(self, subscribe) -> None:
+        """Call ``subscribe`` (which creates the sample subscriptions) once every reader
+        of ``motor_voltage``, the plant's among them, is matched by our publisher: the
+        plant starts once our sample readers match, and an answer sent before our
+        writer matched its reader would reach nobody (docs/contract.md, lock-step)."""
+        def check() -> None:
+            plant = {(i.node_namespace, i.node_name) for i in
+                     self.get_publishers_info_by_topic(self.resolve_topic_name("encoders"))}
+            readers = {(i.node_namespace, i.node_name) for i in
+                       self.get_subscriptions_info_by_topic(
+                           self.resolve_topic_name("motor_voltage"))}
+            if plant & readers and self.pub.get_subscription_count() >= len(readers):
+                timer.cancel()
+                subscribe()
+        timer = self.create_timer(0.01, check)
 
     def on_encoders(self, msg: JointState) -> None:
         """An encoder sample: answered once its tachometer sample is here."""

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from rotor_bag import cdr
-from rotor_bag.figures import review
+from rotor_bag.figures import BAND, review
 from rotor_bag.prediction import Prediction, format_fit
 from rotor_bag.reader import (
     BagContents,
@@ -73,8 +73,10 @@ def format_rig(rig: str, fig: dict[str, Any]) -> list[str]:
         lines.append(f"  disturbance {d['axis']} {d['torque']:g} N m for {d['duration']:g} s "
                      f"at t = {d['time']:g} s")
     for st in fig.get("reference_steps", ()):
-        lines.append(f"  {st['output']} reference step at {st['time']:.3f} s: settled after "
-                     f"{_f(st['step_settling_time'], ' s', '.3f')}")
+        # The tracking error's settling (the reference model is smooth: an error that
+        # never left the band settled at once, 0 s; "-": not before the next step).
+        lines.append(f"  {st['output']} reference step at {st['time']:.3f} s: tracking error "
+                     f"within {BAND:g} rad after {_f(st['step_settling_time'], ' s', '.3f')}")
     lines.append(f"  watchdog trips: {fig['watchdog_trips']}")
     for w in fig.get("faults", ()):
         lines.append(f"  fault {w['fault']} from {w['start']:g} s to {w['end']:g} s "
