@@ -38,8 +38,9 @@ class Figure:
     fmt : str
         Format of the printed value.
     scope : str
-        ``"run"`` (closed-loop figures), ``"bag"`` (a recording's topic figures) or
-        ``"fit"`` (a model's prediction of an identification run, ``bag_review``).
+        ``"run"`` (closed-loop figures), ``"bag"`` (a recording's topic figures),
+        ``"fit"`` (a model's prediction of an identification run, ``bag_review``) or
+        ``"step"`` (per reference step, ``bag_review``).
     """
 
     key: str
@@ -102,16 +103,31 @@ FIGURES: tuple[Figure, ...] = (
            "[V]; `large_step_fraction`, the share of the steps above `step_threshold` "
            "(0.5 V) [-, printed in %]; and `hf_rms`, the RMS of the command above "
            "`cutoff_hz` (25 Hz) [V]. Taken over the holding phases (TRMS: before the event "
-           "and from settling on; helicopter: the whole run) and, under `whole_run`, over "
+           "and from settling on; helicopter: the whole run; `windows`: those spans, "
+           "[start, end) in s, a span that runs to the end of the run ending 1 s after its "
+           "last sample so that the half-open span holds it) and, under `whole_run`, over "
            "the whole run, transients included (the scorecard's columns `hf_*` are the "
            "holding phases' RMS above 25 Hz, `dV_*`, `p99_*`, `max_*`, `big_*` the whole "
            "run's mean, p99, max |dV| and share of steps above 0.5 V, `*_m` main, `*_t` "
            "tail). `rotor_base.metrics.chatter_summary`."),
+    Figure("reference_steps", "reference step", "s", "",
+           "Helicopter, `bag_review` only: for each step of the square waves (23) "
+           "(elevation `u_M1`, travel `u_M2`), its `time` and `step_settling_time`, the time "
+           "from the step until the tracking error (the reference model's output minus the "
+           "reading) stays within the band (0.02 rad) until the next step or the end of the "
+           "run. The reference model is smooth (poles at -1), so a controller that tracks it "
+           "well never leaves the band: 0 s. `-` (null): not within the band before the "
+           "next step or the end.", scope="step"),
     Figure("recording_span", "recording span", "s", "",
            "A bag: time from the first to the last message the recorder received "
            "(receive times, wall clock), start-up and shutdown of the graph included. In "
            "real time it is longer than `duration`; a lock-step run goes faster than real "
            "time, so its span can be shorter.", fmt=".3f", scope="bag"),
+    Figure("rate", "rate", "Hz", "",
+           "A topic in a bag: (messages - 1) over the time from its first to its last "
+           "receive time (wall clock). In real time the sample rate (500 Hz); in lock-step "
+           "the rate at which the run went (a run at 0.4 times real time shows 200 Hz), not "
+           "the plant's sample rate, which the stamps carry.", fmt=".1f", scope="bag"),
     Figure("lost_samples", "lost", "", "",
            "A sample topic in a bag (encoders, tachometers, controller state, /clock): "
            "samples missing on its stamp "
@@ -251,6 +267,8 @@ def markdown() -> str:
             per = "bag" if f.key == "recording_span" else "topic"
         if f.scope == "fit":
             per = "model and signal" if f.per == "output" else "model"
+        if f.scope == "step":
+            per = "step"
         out.append(f"| `{f.key}` | {f.label} | {f.unit or '-'} | {per} | {f.definition} |")
     out += ["",
             "A run shorter than its event (`rig trms --duration 2` on `pitch_disturbance`) "
