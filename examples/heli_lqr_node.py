@@ -31,6 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from examples.heli_lqr import HeliLqr
+from examples.joining import join_when_the_plant_hears
 from rotor_base import contract
 from rotor_base.protocols import ControllerContext, Sample
 
@@ -57,24 +58,8 @@ class HeliLqrNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub = self.create_publisher(Float64MultiArray, "motor_voltage", qos)
         self.create_subscription(JointState, "reference", self.on_reference, ref_qos)
-        self.join_when_the_plant_hears(
-            lambda: self.create_subscription(JointState, "encoders", self.on_encoders, qos))
-
-    def join_when_the_plant_hears(self, subscribe) -> None:
-        """Call ``subscribe`` (which creates the sample subscriptions) once every reader
-        of ``motor_voltage``, the plant's among them, is matched by our publisher: the
-        plant starts once our sample readers match, and an answer sent before our
-        writer matched its reader would reach nobody (docs/contract.md, lock-step)."""
-        def check() -> None:
-            plant = {(i.node_namespace, i.node_name) for i in
-                     self.get_publishers_info_by_topic(self.resolve_topic_name("encoders"))}
-            readers = {(i.node_namespace, i.node_name) for i in
-                       self.get_subscriptions_info_by_topic(
-                           self.resolve_topic_name("motor_voltage"))}
-            if plant & readers and self.pub.get_subscription_count() >= len(readers):
-                timer.cancel()
-                subscribe()
-        timer = self.create_timer(0.01, check)
+        join_when_the_plant_hears(self, self.pub, lambda: self.create_subscription(
+            JointState, "encoders", self.on_encoders, qos))
 
     def on_encoders(self, msg: JointState) -> None:
         """A sample: answered when its reference is here."""
