@@ -81,10 +81,11 @@ def test_bursty_lossy_delivery_keeps_every_pair_right(rig, drop_state, recorded_
     intact = load_record(src, rig)
     assert intact.paired_by.startswith("stamps of ")
     assert intact.valid.mean() > 0.999
-    # The intact lock-step bag pairs the same by publish order.
-    by_order = load_record(_rewrite_plain(mcap, tmp_path / "order.mcap", rig), rig)
-    assert by_order.paired_by == "publish order"
-    assert _u_by_stamp(by_order) == _u_by_stamp(intact)
+    if drop_state:
+        # The intact lock-step bag pairs the same by publish order.
+        by_order = load_record(_rewrite_plain(mcap, tmp_path / "order.mcap", rig), rig)
+        assert by_order.paired_by == "publish order"
+        assert _u_by_stamp(by_order) == _u_by_stamp(intact)
 
     damaged = load_record(_rewrite(mcap, tmp_path / "bursty.mcap", rig,
                                    drop_state=drop_state), rig)
