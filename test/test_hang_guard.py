@@ -112,6 +112,8 @@ def test_a_call_holding_the_interpreter_lock_is_still_ended_with_tracebacks() ->
 IGNORES = textwrap.dedent("""
     import signal, sys, time
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.argv[1] in ("term too", "abort too"):
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if sys.argv[1] == "abort too":
         signal.signal(signal.SIGABRT, signal.SIG_IGN)
     print("up", flush=True)
@@ -120,10 +122,12 @@ IGNORES = textwrap.dedent("""
 
 
 @pytest.mark.process
-@pytest.mark.parametrize(("how", "code"), [("sigint", -6), ("abort too", -9)])
+@pytest.mark.parametrize(("how", "code"), [("sigint", -15), ("term too", -6),
+                                           ("abort too", -9)])
 def test_a_node_that_does_not_stop_when_asked_says_where_it_was(how: str, code: int) -> None:
-    """processes.stop: SIGINT, then SIGABRT (a Python node with faulthandler on, as
-    graph_env sets it, writes every thread's traceback), then SIGKILL."""
+    """processes.stop: SIGINT, then SIGTERM (as ros2 launch escalates), then SIGABRT (a
+    Python node with faulthandler on, as graph_env sets it, writes every thread's
+    traceback), then SIGKILL."""
     from rotor_base.processes import stop
     from rotor_compose.bringup.graph_run import graph_env
 

@@ -385,8 +385,8 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
             _drain(session, guard)
     finally:
         # The recorder last: it records the others' last words. (Each stop is bounded:
-        # its wait, SIGABRT and 2 s, then SIGKILL and 5 s more.)
-        guard.arm(STEP_BOUND_S + 12.0 * len(procs) + 82.0, "stopping the nodes")
+        # its wait, SIGTERM and 2 s, SIGABRT and 2 s, then SIGKILL and 5 s more.)
+        guard.arm(STEP_BOUND_S + 14.0 * len(procs) + 84.0, "stopping the nodes")
         codes = stop_all({k: p for k, p in procs.items() if k != "recorder"}, 5.0)
         if "recorder" in procs:
             codes["recorder"] = stop(procs["recorder"], 75.0)
