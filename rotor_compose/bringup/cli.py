@@ -143,10 +143,10 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
     plant_file = Path(args.params_file or default_config("heli3dof.yaml"))
     mfc_file = Path(args.controller_params or default_config("mfc.yaml"))
     rls_file = Path(args.identifier_params or default_config("rls.yaml"))
-    setup = heli_loop.setup_run(load_ros_params(plant_file, "heli3dof_node"),
-                                       load_ros_params(mfc_file, "mfc_node"),
-                                       load_ros_params(rls_file, "rls_node"), scenario,
-                                       args.seed, args.adaptation)
+    mfc_flat = load_ros_params(mfc_file, "mfc_node")     # read once: setup, waits, reference
+    setup = heli_loop.setup_run(load_ros_params(plant_file, "heli3dof_node"), mfc_flat,
+                                load_ros_params(rls_file, "rls_node"), scenario,
+                                args.seed, args.adaptation)
     adaptive = args.adaptation != "none"
     plant = NodeProc("rotor_plant.heli3dof.node", plant_file,
                      {**scenario.plant, "seed": args.seed})
@@ -158,7 +158,7 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
         # that advances without an answer (lockstep_timeout) takes the late answer as the
         # next sample's, and every later command is applied one sample late.
         # (run_graph raises it further to LOCKSTEP_PATIENCE and the plant file's value.)
-        wait = float(load_ros_params(mfc_file, "mfc_node").get(
+        wait = float(mfc_flat.get(
             "estimate_wait_timeout", MfcNodeParams().estimate_wait_timeout))
         plant.overrides["lockstep_timeout"] = 2.0 * wait
     others = [NodeProc("rotor_control.mfc.node", mfc_file,
@@ -167,7 +167,7 @@ def heli_graph(args: argparse.Namespace) -> tuple[Graph, Summary, Text]:
                         **({"wait_for_estimates": True} if in_step else {})}),
               # Any reader's reference, as the controller is told it.
               reference_proc(contract.HELI3DOF.namespace,
-                             {**load_ros_params(mfc_file, "mfc_node"), **scenario.controller})]
+                             {**mfc_flat, **scenario.controller})]
     topics = {"encoders": "position", contract.TOPIC_MFC_STATE: "position",
               contract.TOPIC_REFERENCE: "position"}
     if adaptive:
