@@ -5,6 +5,8 @@ measure against (docs/contract.md)."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from conftest import CONFIG
@@ -48,3 +50,49 @@ def test_the_graphs_reference_is_the_laws_and_the_figures_at_every_sample(
         offline = track.step(stamp_seconds(ns), angles["elevation"], angles["travel"])
         np.testing.assert_array_equal([*msg.position, *msg.velocity],
                                       [*offline.outputs, *offline.rates])
+
+
+def test_a_sample_without_the_joints_is_skipped_and_the_next_one_answered(procs,
+                                                                          ros_node) -> None:
+    """A hostile publisher of encoders: a sample that lacks elevation is counted in
+    ``bad_samples`` and not answered; the model goes on from the next good one, over the
+    whole interval (the reference is a function of the stamps)."""
+    from builtin_interfaces.msg import Time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+
+    from rotor_ros.qos import contract_qos, reference_qos
+
+    got: list[JointState] = []
+    diags: list[dict[str, str]] = []
+    ros_node.create_subscription(JointState, "/heli3dof/reference", got.append,
+                                 reference_qos())
+    ros_node.create_subscription(
+        DiagnosticArray, "/heli3dof/diagnostics",
+        lambda m: diags.extend({kv.key: kv.value for kv in s.values} for s in m.status
+                               if s.name.endswith(": reference")), contract_qos())
+    pub = ros_node.create_publisher(JointState, "/heli3dof/encoders", contract_qos())
+    procs.node("rotor_control.reference_node", "-r", "__ns:=/heli3dof")
+    assert ros_node.spin_until(lambda: pub.get_subscription_count() >= 1, 60)
+
+    def sample(k: int, names: list[str]) -> JointState:
+        msg = JointState(name=names, position=[-0.3] * len(names))
+        msg.header.stamp = Time(sec=0, nanosec=2_000_000 * k)
+        return msg
+
+    # Sample 0 until it is answered: our writer's match is one side of it (rotor_ros.links).
+    deadline = time.monotonic() + 60.0
+    while not got and time.monotonic() < deadline:
+        pub.publish(sample(0, ["elevation", "pitch", "travel"]))
+        ros_node.spin_until(lambda: bool(got), 0.2)
+    assert got, "the reference node never answered"
+    pub.publish(sample(1, ["pitch", "travel"]))                  # no elevation
+    pub.publish(sample(2, ["elevation", "pitch", "travel"]))
+    assert ros_node.spin_until(lambda: got[-1].header.stamp.nanosec == 4_000_000 and any(
+        d.get("bad_samples") == "1" for d in diags), 30)
+    assert {m.header.stamp.nanosec for m in got} == {0, 4_000_000}
+    track = TrackingReference(ReferenceParams())
+    track.step(0.0, -0.3, -0.3)
+    want = track.step(0.004, -0.3, -0.3)
+    np.testing.assert_array_equal([*got[1].position, *got[1].velocity],
+                                  [*want.outputs, *want.rates])
