@@ -21,6 +21,18 @@ paper_comparison:
     true_plant.p_scale: [1.15, 1.0, 1.0, 0.85, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     true_plant.torque_elevation: -0.1
     true_plant.torque_travel: 0.03
+recovery:
+  description: >-
+    The motors held off twice (docs/reliability.md): the link loses every command
+    for 0.5 s at 10 s while the samples flow (the plant's watchdog turns the motors
+    off, the arm falls; only the plant knows), then the encoders drop out for 0.7 s
+    at 16 s (a stall: the controller hears nothing). The true plant is the nominal
+    model; the controller should be back on its path within 5 s of each. 24 s.
+  duration: 24.0
+  event_time: 0.0
+  plant:
+    faults.command_loss: [10.0, 10.5, 1.0]
+    faults.encoder_dropout: [16.0, 16.7]
 identification:
   description: >-
     Identification experiment (docs/calibration.md, rotor_calibrate heli3dof): from rest

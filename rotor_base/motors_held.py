@@ -19,16 +19,24 @@ to be answered, both rig time [s]). The controller kit's shell and every offline
 call it in the same place and from the stamps alone, so a lock-step run over DDS and
 ``rotor_sim`` stay the same run sample for sample.
 
-A command lost on its way while the samples flow (``faults.command_loss``) is not seen
-here: only the plant knows it (its ``watchdog_trips``).
+A command lost on its way while the samples flow (``faults.command_loss``, a link that
+drops commands) leaves no gap in the stamps: only the plant knows. Its diagnostics say so
+(``held_from``, ``held_to``: the span its watchdog last held the motors, published at
+once when they come on again; docs/contract.md), and :meth:`MotorsHeld.plant_held` takes
+that span: the law is told before its next answer, unless a gap told it already. Over
+DDS the span arrives on its own topic, in lock-step as a rule before the next sample
+(the plant publishes it before that sample), so a lock-step run and ``rotor_sim`` are
+the same run unless the span comes late.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 from rotor_base.paramspec import spec
+from rotor_base.stamps import stamp_seconds
 
 
 @dataclass(frozen=True)
@@ -55,6 +63,21 @@ class MotorsHeld:
         self.after = after
         self.t_last: float | None = None
         self.count = 0
+        self.told_to = -math.inf                       # the end of the last span told
+        self.pending: tuple[float, float] | None = None   # the plant's, not yet told
+
+    def plant_held(self, t_from: float, t_to: float) -> None:
+        """The plant says its watchdog held the motors from ``t_from`` to ``t_to`` [s,
+        the samples' stamps]: tell the law before its next answer, unless a gap in the
+        stamps told it of that span already (``t_to`` not after the last span told)."""
+        if t_to > self.told_to and (self.pending is None or t_to > self.pending[1]):
+            self.pending = (t_from, t_to)
+
+    def plant_said(self, held_ns: tuple[int, int] | None) -> None:
+        """:meth:`plant_held` of a plant core's ``held`` (stamps [ns], None: none yet):
+        what an offline loop calls before each answer, as the shell hears the plant."""
+        if held_ns is not None:
+            self.plant_held(stamp_seconds(held_ns[0]), stamp_seconds(held_ns[1]))
 
     def before_answer(self, law: Any, t: float) -> bool:
         """Call before ``law`` answers the sample at ``t`` [s]: if the motors were held
@@ -65,12 +88,19 @@ class MotorsHeld:
         bool
             Whether the motors were held (counted in :attr:`count`).
         """
-        if self.t_last is None or not t - self.t_last > self.after:
+        span = None
+        if self.t_last is not None and t - self.t_last > self.after:
+            span = (self.t_last + self.after, t)
+        elif self.pending is not None and self.pending[1] > self.told_to:
+            span = self.pending
+        self.pending = None
+        if span is None:
             return False
         self.count += 1
+        self.told_to = max(self.told_to, span[1])
         hook = getattr(law, "motors_held", None)
         if callable(hook):
-            hook(self.t_last + self.after, t)
+            hook(*span)
         return True
 
     def answered(self, t: float) -> None:

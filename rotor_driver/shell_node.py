@@ -53,6 +53,12 @@ def stamp_msg(ns: int) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def held_values(held: tuple[int, int] | None) -> dict[str, str]:
+    """The diagnostics' ``held_from``, ``held_to`` [ns] of a span (0, 0: none yet)."""
+    a, b = held if held is not None else (0, 0)
+    return {"held_from": str(a), "held_to": str(b)}
+
+
 class PlantShell(Node):
     """A rig's back end on the topic contract, with the kit's safety machinery.
 
@@ -80,6 +86,12 @@ class PlantShell(Node):
         # ``samples``, the plant's own account of its stream, against which a recording
         # is checked (bag_review's lost samples at the head and tail, rig --bag).
         self.first_stamp = self.last_stamp = 0
+        # The last span the watchdog (or a stalled sample loop) held the motors, once a
+        # valid command turned them on: the stamps [ns] of the last sample published
+        # when they went off and when they came on (``held_from``, ``held_to``).
+        self.held: tuple[int, int] | None = None
+        self._held_from: int | None = None
+        self._hw_held: tuple[int, int] | None = None   # the back end's own, if it says
         self.command_publishers = 0
         self.plant_publishers = 0
         self.mode = "realtime"
@@ -176,6 +188,7 @@ class PlantShell(Node):
         """Write ``volts`` to the hardware and feed the watchdog, unless the shell has
         failed, the run is over, or the sample loop stalls (then the motors stay off)."""
         failure = None
+        came_on = False
         with self._hw_lock:
             if self.error or self.stalled or self.done or self._closed:
                 return
@@ -184,8 +197,25 @@ class PlantShell(Node):
                 self.watchdog.feed(time.monotonic())
             except Exception as err:
                 failure = f"write failed: {type(err).__name__}: {err}"
+            else:
+                if self._held_from is not None:
+                    self.held = (self._held_from, self.last_stamp)
+                    self._held_from = None
+                    came_on = True
+                # A back end whose own watchdog (a firmware's) can hold the motors says
+                # so with an optional held() (docs/drivers.md): lost commands trip that
+                # one, not ours.
+                hw_held = getattr(self.hw, "held", None)
+                span = hw_held() if callable(hw_held) else None
+                if span is not None and span != self._hw_held:
+                    self._hw_held = span
+                    came_on = True
         if failure is not None:
             self.fail(failure)
+        elif came_on:
+            # At once, not at the next periodic status: the controller starts over
+            # from it before its next answer (rotor_base.motors_held).
+            self.publish_diagnostics()
 
     def motors_off(self, count_trip: bool = False) -> None:
         """Zero voltage now (thread-safe); ``count_trip``: as the watchdog does."""
@@ -265,6 +295,7 @@ class PlantShell(Node):
                     with self._hw_lock:
                         if not self._closed and self.watchdog.expired(now):
                             self._motors_off_locked()
+                            self._held_from = self.last_stamp
                 self._check_stall(now)
                 self.on_supervise(now)
                 if now >= next_graph:
@@ -296,6 +327,8 @@ class PlantShell(Node):
             with self._hw_lock:
                 self.stalled = True
                 self._motors_off_locked()
+                if not self.watchdog.active:
+                    self._held_from = self.last_stamp
                 self.watchdog.force()
             self.get_logger().error(f"no sample for {late:.3f} s: motors off until samples "
                                     "resume")
@@ -329,9 +362,12 @@ class PlantShell(Node):
 
     # ------------------------------------------------------------- diagnostics
     def watchdog_values(self) -> dict[str, str]:
-        """``watchdog_active`` and ``watchdog_trips`` (a lock-step emulator overrides)."""
+        """``watchdog_active``, ``watchdog_trips`` and the last span held, ``held_from``
+        and ``held_to`` (ns, 0 before any; a lock-step emulator overrides)."""
+        spans = [h for h in (self.held, self._hw_held) if h is not None]
         return {"watchdog_active": str(self.watchdog.active).lower(),
-                "watchdog_trips": str(self.watchdog.trips)}
+                "watchdog_trips": str(self.watchdog.trips),
+                **held_values(max(spans, key=lambda h: h[1]) if spans else None)}
 
     def diagnostic_values(self) -> dict[str, str]:
         """Key-values of the plant's status: the back end's, then the shell's."""

@@ -152,6 +152,14 @@ class EmulatedHardware:
                 self.core.advance_to(self._rig_now(), self._on_sample)
             self.core.apply(volts)        # validated by the shell's guard
 
+    def held(self) -> tuple[int, int] | None:
+        """The last span the rig's own watchdog (the firmware's, on rig time) held the
+        motors, as sample stamps [ns]: commands lost on the link trip it, not the
+        shell's (the shell wrote them). None: none yet."""
+        with self._lock:
+            h = self.core.held
+        return None if h is None else (h[0] + self.t0_ns, h[1] + self.t0_ns)
+
     def motors_off(self) -> None:
         """Zero voltage now."""
         with self._lock:

@@ -26,7 +26,7 @@ from rotor_base.errors import ConfigError
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.stamps import stamp_ns
 from rotor_driver.connect_node import ControllerWait
-from rotor_driver.shell_node import stamp_msg
+from rotor_driver.shell_node import held_values, stamp_msg
 from rotor_plant.emulated import EmulatedHardware, PlantKind, check_state, reading_sample
 from rotor_plant.plant_core import core_for
 from rotor_plant.plant_params import PlantNodeParams
@@ -159,7 +159,12 @@ class PlantNode(ControllerWait):
             self.extra_answers += 1
             return
         if volts is not None:
+            held = self.core.held
             self.core.apply(volts)        # validated by the shell's guard
+            if self.core.held != held:
+                # The motors came on again: said before the next sample goes out, so
+                # the controller starts over from it as rotor_sim's does.
+                self.publish_diagnostics()
         # Any command, valid or not, answers the sample in flight: the handshake
         # must not stall on a bad message (it was counted).
         self._lockstep_advance()
@@ -274,7 +279,8 @@ class PlantNode(ControllerWait):
         if not self.lockstep:
             return super().watchdog_values()
         return {"watchdog_active": str(self.core.watchdog_active).lower(),
-                "watchdog_trips": str(self.core.counters.watchdog_trips)}
+                "watchdog_trips": str(self.core.counters.watchdog_trips),
+                **held_values(self.core.held)}
 
     def diagnostic_values(self) -> dict[str, str]:
         """The shell's keys, the emulator's, and the lock-step handshake's."""

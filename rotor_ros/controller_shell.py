@@ -42,7 +42,7 @@ from rotor_base.motors_held import MotorsHeld, MotorsHeldParams
 from rotor_base.protocols import Controller, ControllerOutputError, Sample, command_of
 from rotor_base.rt_sched import SchedParams, apply_realtime_priority
 from rotor_base.staleness import SampleAgeParams, is_stale
-from rotor_base.stamps import msg_ns, msg_seconds
+from rotor_base.stamps import msg_ns, msg_seconds, stamp_seconds
 from rotor_ros.diagnostics import controller_diagnostics
 from rotor_ros.links import PLANT_LINK, Heard, Link, LinkGate, PlantLinkParams
 from rotor_ros.messages import pick
@@ -92,6 +92,10 @@ class ControllerShell(Node):
                                              pub_qos)
         self.make_publishers(pub_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, qos)
+        # The plant's word that its watchdog held the motors while our answers were lost on
+        # the way (rotor_base.motors_held): samples flowed, so no gap shows it.
+        self.sub_diag = self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS,
+                                                 self._on_diagnostics, qos)
         # The plant must have our answers from the first one on (rotor_ros.links): take
         # the samples (which the plant waits for) only once motor_voltage reaches it.
         self.gate = LinkGate(self, self.join_links(), self.join_timeout(link),
@@ -192,6 +196,18 @@ class ControllerShell(Node):
             self.held_since = None
             self._run(*self.held.popleft())
             self.drain()
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if not status.name.endswith(": plant"):
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            try:
+                span = int(values.get("held_from", "0")), int(values.get("held_to", "0"))
+            except ValueError:
+                continue          # a driver's own words there: not a span
+            if span[1] > 0:
+                self.motors.plant_held(stamp_seconds(span[0]), stamp_seconds(span[1]))
 
     def _run(self, enc: JointState, tach: JointState | None) -> None:
         ns = msg_ns(enc.header.stamp)

@@ -394,6 +394,10 @@ def _run(graph: Graph, mode: str, env: dict[str, str], log: Any, session: Monito
     info = {"mode": mode, "wall_time": time.monotonic() - t_start, "exit_codes": codes,
             "timed_out": timed_out, "gave_up": gave_up, "commands_seen": monitor.commands,
             "lockstep_timeouts": monitor.counter("lockstep_timeouts"),
+            # The plant's watchdog trips, and the gaps or plant spans after which the
+            # controller's law was told the motors had been off (rotor_base.motors_held).
+            "watchdog_trips": monitor.counter("watchdog_trips"),
+            "motors_held": monitor.counter("motors_held"),
             # The plant's own account of its stream (its last diagnostics): what a
             # recording of the run is checked against.
             "plant_stream": {k: final[k] for k in ("samples", "first_stamp",

@@ -181,6 +181,7 @@ def _answer(law: Controller, sample: Any, core: Any, held_motors: MotorsHeld,
     """The law's answer to one sample, handed to the plant as ``motor_voltage`` is (the
     law told first if the plant's watchdog held the motors, as law_node's shell does);
     the plant's verdict, ``""`` when the law answered nothing."""
+    held_motors.plant_said(core.held)
     held_motors.before_answer(law, sample.t)
     out = law.command_for(sample)
     if out is None:

@@ -115,6 +115,7 @@ def run_closed_loop(setup: HeliRunSetup, engine: str = "auto") -> NDArray[np.flo
         sample = as_sample(t, r)
         angles = (r.elevation, r.pitch, r.travel)
         updated = ident is not None and ident.observe(t, angles, held["u"], held["errors"])
+        motors.plant_said(core.held)
         motors.before_answer(ctrl, t)
         out = ctrl.command_for(sample)
         motors.answered(t)

@@ -103,6 +103,7 @@ def run_closed_loop(setup: TrmsRunSetup, engine: str = "auto") -> NDArray[np.flo
     rows: list[tuple[float, ...]] = []
 
     def answer(t: float, r: TrmsReading) -> tuple[float, ...]:
+        held.plant_said(core.held)
         held.before_answer(ctrl, t)
         out = ctrl.command_for(as_sample(t, r))
         held.answered(t)

@@ -65,6 +65,12 @@ class MfcParams:
     voltage_max: float = spec(5.0, "highest motor command [V]", low=-24.0, high=24.0)
     hold_time: float = spec(0.05, "after a bad or missing sample, hold the last command this "
                             "long before going to voltage_min [s]", low=0.0, high=10.0)
+    restart_widen: float = spec(10.0, "levant: after the motors were held, the bounds "
+                                "estimator.levant_lipschitz times this for restart_recovery "
+                                "(the recovery's transient is far beyond them) [-]",
+                                low=1.0, high=1000.0)
+    restart_recovery: float = spec(5.0, "how long the widened bounds hold after a restart [s]",
+                                   low=0.0, high=60.0)
     # Identification experiments only (docs/calibration.md); off by default.
     excitation: ExcitationParams = field(default_factory=ExcitationParams)
 
@@ -147,7 +153,8 @@ class MfcController:
         self.t_last: float | None = None
         self.t_good: float | None = None
         self.u_m = (0.0, 0.0)
-        self.restart = False       # motors_held: start over at the next sample
+        self.restart = False       # motors_held during a stall: a fresh estimator next
+        self.t_narrow: float | None = None   # when the widened estimator bounds end
         v0 = params.voltage_min
         # Compile the law's kernels now, not at the first sample of a real-time run.
         mfc_law(self.p, self.gains, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), (0.0,) * 8, (0.0, 0.0),
@@ -189,15 +196,15 @@ class MfcController:
         self.t0 = t if self.t0 is None else self.t0
         dt = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t
+        if self.t_narrow is not None and t >= self.t_narrow:
+            self.t_narrow = None
+            self.estimator.widen(1.0)
         if self.restart:
-            # The motors were held off (motors_held): the arm has moved as the model with
-            # the motors off says, not as the law's state does. Start over from the pose
-            # measured now, as at the first sample: a fresh estimator, and the reference
-            # model at rest at these angles (its inputs, the square waves, go on).
+            # No sample came while the motors were off: the estimator's rates are stale.
             self.restart = False
             self.estimator = MfcEstimator(self.params.estimator,
                                           self.params.differentiator_alpha)
-            self.ref.reset(eps, phi)
+            self.estimator.widen(self.params.restart_widen)
             dt = 0.0
         ang, rates = self.estimator.step(dt, np.array([eps, theta, phi]), self._p_array,
                                          self.u_sent)
@@ -228,12 +235,25 @@ class MfcController:
 
     def motors_held(self, t_from: float, t_to: float) -> None:
         """The plant's watchdog held the motors off from ``t_from`` to ``t_to`` [s]
-        (:mod:`rotor_base.motors_held`): the next sample starts the law over from the pose
-        it measures (estimator and reference model), with the motors off as its last
-        input."""
-        del t_from, t_to
-        self.restart = True
-        self._sent(self._safe())
+        (:mod:`rotor_base.motors_held`): the law goes on along its reference, with an
+        estimator that can follow the recovery.
+
+        If no sample was answered while the motors were off (a stall), the estimator's
+        rates are stale: it starts afresh at the next sample. If samples were (commands
+        lost on their way, told by the plant), it followed the arm and goes on. Either
+        way Levant's bounds are widened ``restart_widen`` times for ``restart_recovery``
+        s: the arm, fallen at some 0.6 rad/s and caught at full thrust, moves far beyond
+        the bounds chosen for chatter (2 rad/s^3 on elevation), and the estimator,
+        slew-limited by them, lagged the arm into a limit cycle between the voltage
+        limits that outlasted the recovery by ten seconds (issue 22). Restarting the
+        reference model at the arm's pose instead (tried first) cost more tracking than
+        it saved: docs/reliability.md has both.
+        """
+        self.restart = self.t_last is None or not self.t_last > t_from
+        if self.restart:
+            self._sent(self._safe())      # the Kalman filter's input: the motors were off
+        self.estimator.widen(self.params.restart_widen)
+        self.t_narrow = t_to + self.params.restart_recovery
 
     def _sent(self, volt: tuple[float, float]) -> None:
         self.u_sent = (volt[0] + volt[1], volt[0] - volt[1])

@@ -121,6 +121,13 @@ class MfcEstimator:
                 FilteredDifferentiator(alpha, 3) if self.kind == "differentiator"
                 else LevantDifferentiator(params.levant_lipschitz))
 
+    def widen(self, factor: float) -> None:
+        """Levant's bounds ``estimator.levant_lipschitz`` times ``factor`` from now on
+        (1: as configured); the other kinds are left as they are."""
+        rates = getattr(self, "rates", None)
+        if isinstance(rates, LevantDifferentiator):
+            rates.lipschitz = factor * np.asarray(self.params.levant_lipschitz, dtype=float)
+
     def step(self, dt: float, angles: Array, p: Array, u: tuple[float, float]
              ) -> tuple[Array, Array]:
         """Estimates after the sample taken ``dt`` [s] after the previous one.

@@ -264,9 +264,12 @@ class TsmcController:
         """The plant's watchdog held the motors off from ``t_from`` to ``t_to`` [s]
         (:mod:`rotor_base.motors_held`): the law goes on from what the motors did, as after
         its own safe output (0 V into the estimator, the command shaping from 0 V), not
-        from the command it last sent."""
-        del t_from, t_to
-        self._motors_off()
+        from the command it last sent. If samples were answered meanwhile (commands lost
+        on their way, told by the plant), the motors are on again with the command last
+        sent, and the law goes on from it."""
+        del t_to
+        if self.t_last is None or not self.t_last > t_from:
+            self._motors_off()
 
     def _motors_off(self) -> None:
         # 0 V from here on: what the motors do now (the estimator's input), at the
