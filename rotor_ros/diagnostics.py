@@ -8,6 +8,8 @@ from collections.abc import Sequence
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 
+from rotor_base import contract
+
 # A controller that has had no sample for this long reports it (wall seconds).
 STALE_AFTER = 0.5
 # A controller that never had a sample says where it listens after this long [s].
@@ -47,7 +49,9 @@ def controller_diagnostics(node: Node, hardware_id: str, last_sample: float | No
     if since is None:
         node.rotor_diagnostics_since = since = now  # type: ignore[attr-defined]
     if last_sample is None and now - since > NO_SAMPLE_WARNING:
-        topics = ", ".join(sorted({s.topic_name for s in node.subscriptions}
+        # What it listens to for samples: not the diagnostics it hears for the plant's word.
+        diag = node.resolve_topic_name(contract.TOPIC_DIAGNOSTICS)
+        topics = ", ".join(sorted(({s.topic_name for s in node.subscriptions} - {diag})
                                   | {node.resolve_topic_name(t) for t in listens}))
         node.get_logger().warning(f"no sample yet on {topics}: is a plant or a rig driver "
                                   f"running in namespace '{node.get_namespace()}'?", once=True)
