@@ -54,6 +54,13 @@ class RigContract:
     watchdog_timeout : float
         The plant turns the motors off this long after its last valid command [s] (the
         emulator's ``command_timeout``; a real rig's driver states its own).
+    free_joints : tuple of str
+        Encoder joints that turn freely (the helicopter's travel): no bound on the angle.
+        Every other joint reads within 2 pi rad.
+    rest_pose : tuple of (str, float)
+        Joints whose reading the contract fixes with the motors off and the rig at rest
+        [rad] (the helicopter's elevation on its stop): offset by whole counts so that
+        the quantised reading is the nearest count to it.
     """
 
     namespace: str
@@ -63,6 +70,8 @@ class RigContract:
     sample_period: float
     voltage_limits: tuple[tuple[float, float], ...]
     watchdog_timeout: float = 0.1
+    free_joints: tuple[str, ...] = ()
+    rest_pose: tuple[tuple[str, float], ...] = ()
 
 
 def at_limit(volts: ArrayLike, limits: tuple[tuple[float, float], ...]) -> NDArray[np.bool_]:
@@ -89,7 +98,8 @@ def at_limit(volts: ArrayLike, limits: tuple[tuple[float, float], ...]) -> NDArr
 TRMS = RigContract("/trms", ("pitch", "yaw"), ("main_rotor", "tail_rotor"), ("main", "tail"),
                    0.002, ((-2.5, 2.5), (-2.5, 2.5)))
 HELI3DOF = RigContract("/heli3dof", ("elevation", "pitch", "travel"), (), ("front", "back"),
-                       0.002, ((0.0, 5.0), (0.0, 5.0)))
+                       0.002, ((0.0, 5.0), (0.0, 5.0)), free_joints=("travel",),
+                       rest_pose=(("elevation", -0.336),))
 
 # Topic of the TRMS controller (beyond the plant contract): sensor_msgs/JointState used as
 # stamped named values in ``position``, stamped with the sample it answers.

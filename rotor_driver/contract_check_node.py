@@ -7,15 +7,17 @@ replay) to the topic contract, sensor half and command half.
 
 Prints one line per check (``PASS``, ``WARN`` or ``FAIL`` and its name); exit
 code 0 when every check passes, 1 when one fails, 2 on a usage error. The
-command half sends low voltages (``--volts``; the out-of-range check applies the
-upper limit for one command period, then the low voltage again), then stays
-silent for the watchdog check: run it on a real rig only with the rig free to
-move. The rules are in docs/contract.md ("Conformance").
+command half sends low voltages (``--volts``; the clamping check holds a command
+beyond the upper limits, then one beyond the lower ones, until a status reports
+what was applied: the amplifier's limits for a diagnostics period each), then
+stays silent for the watchdog check: run it on a real rig only with the rig free
+to move. The rules are in docs/contract.md ("Conformance").
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import shlex
@@ -63,6 +65,8 @@ class ContractProbe(Node):
         self.create_subscription(DiagnosticArray, contract.TOPIC_DIAGNOSTICS, self._on_diag, qos)
         self.pub = self.create_publisher(Float64MultiArray, contract.TOPIC_MOTOR_VOLTAGE,
                                          contract_qos())
+        # Median receipt - stamp of the sensor half [ns]: from the stamps' clock to ours.
+        self.clock_offset_ns = 0
 
     def _on_enc(self, msg: JointState) -> None:
         self.enc.append(SensorMsg(_stamp(msg), tuple(msg.name), tuple(msg.position),
@@ -85,6 +89,13 @@ class ContractProbe(Node):
     def send(self, data: Sequence[float]) -> None:
         """Publish one command."""
         self.pub.publish(Float64MultiArray(data=[float(v) for v in data]))
+
+
+def _reports(spec: RigSpec, volts: tuple[float, ...], values: dict[str, str]) -> bool:
+    """Whether a plant status reports ``volts`` applied (within APPLIED_TOL)."""
+    got = cf.voltages(spec, values)
+    return got is not None and all(math.isclose(a, b, abs_tol=cf.APPLIED_TOL)
+                                   for a, b in zip(got, volts, strict=True))
 
 
 class Check:
@@ -135,13 +146,61 @@ class Check:
             self.spin(1.0 / _COMMAND_RATE)
         return last
 
+    def _clamping(self, spec: RigSpec, volts: tuple[float, ...], before: dict[str, str]
+                  ) -> CheckResult:
+        """Each limit in turn: a command 1 V beyond it, held until a status reports it;
+        the voltage applied must be the limit (within APPLIED_TOL) and ``clamped`` grow."""
+        problems, seen = [], []
+        clamped = cf.counter(before, "clamped")
+        for side, word in ((1, "upper"), (0, "lower")):
+            limit = tuple(lim[side] for lim in spec.voltage_limits)
+            beyond = tuple(v + (1.0 if side else -1.0) for v in limit)
+            t = self.stream(beyond, 0.05)
+            status = self.status_after(t, keep=beyond,
+                                       until=functools.partial(_reports, spec, limit)) or {}
+            got = cf.voltages(spec, status)
+            seen.append(f"{beyond} -> {got}")
+            for name, g, lim in zip(spec.rig.command_names, got or (None,) * len(limit),
+                                    limit, strict=True):
+                if g is None or not math.isclose(g, lim, abs_tol=cf.APPLIED_TOL):
+                    problems.append(f"{name} {g} V applied for {lim + (1.0 if side else -1.0):g}"
+                                    f" V, expected the {word} limit {lim:g} V +- "
+                                    f"{cf.APPLIED_TOL:g}")
+            if cf.counter(status, "clamped") <= clamped:
+                problems.append(f"clamped {cf.counter(status, 'clamped')} after commands "
+                                f"beyond the {word} limits (before: {clamped})")
+            clamped = max(clamped, cf.counter(status, "clamped"))
+            self.stream(volts, 0.05)
+        return CheckResult("clamping", not problems, "; ".join(problems) if problems else
+                           f"applied the limits {spec.voltage_limits} for commands 1 V "
+                           f"beyond them ({'; '.join(seen)}), clamped counted")
+
+    def _trip_time(self, watchdog: CheckResult, back: dict[str, str] | None, silence_ns: int,
+                   before: dict[str, str]) -> CheckResult:
+        """The watchdog's verdict with the time it took to trip: from the plant's
+        ``held_from`` (the stamp of its last sample when the motors went off, on the
+        stamps' clock, less the stamp clock's offset) after the last command."""
+        if not watchdog.ok or back is None:
+            return watchdog
+        held = cf.counter(back, "held_from")
+        if held <= 0 or held == cf.counter(before, "held_from"):
+            return CheckResult(watchdog.name, True, watchdog.detail + "; trip time not "
+                               "measured: the plant reports no new held_from", warning=True)
+        took = (held + self.p.clock_offset_ns - silence_ns) * 1e-9
+        bound = self.timeout + cf.WATCHDOG_SLACK
+        ok = took <= bound
+        return CheckResult(watchdog.name, ok, watchdog.detail + f"; the motors went off "
+                           f"{took:.3f} s after the last command (expected at most "
+                           f"command_timeout {self.timeout:g} + {cf.WATCHDOG_SLACK:g} s)")
+
     def run(self, spec: RigSpec, volts: tuple[float, ...]) -> list[CheckResult]:
         """Applied, clamped, rejected, watchdog, recovery; motors off at the end."""
         out: list[CheckResult] = []
         def applied(values: dict[str, str]) -> bool:
             got = cf.voltages(spec, values)
             return got is not None and values.get("watchdog_active") == "false" and all(
-                math.isclose(a, b, abs_tol=1e-3) for a, b in zip(got, volts, strict=True))
+                math.isclose(a, b, abs_tol=cf.APPLIED_TOL) for a, b in zip(got, volts,
+                                                                          strict=True))
 
         t = self.stream(volts, 1.0)
         before = self.status_after(t, keep=volts, until=applied)
@@ -152,43 +211,41 @@ class Check:
         out.append(CheckResult("command_applied", applied(before),
             f"reported {got}, watchdog_active {before.get('watchdog_active')} while "
             f"commanding {volts}"))
-        hi = tuple(lim[1] + 1.0 for lim in spec.voltage_limits)
         n = len(volts)
         bad = [[math.nan] * n, [0.0] * (n - 1) + [math.inf], [0.0] * (n - 1),
-               [0.0] * (n + 1), list(hi)]
-        keys = ("rejected_nonfinite", "rejected_length", "clamped")
+               [0.0] * (n + 1)]
+        keys = ("rejected_nonfinite", "rejected_length")
         t = self.stream(volts, 1.0, extra=bad)
         after = self.status_after(t, keep=volts, until=lambda v: all(
             cf.counter(v, k) > cf.counter(before, k) for k in keys)) or {}
         d = {k: cf.counter(after, k) - cf.counter(before, k) for k in keys}
-        reported = cf.voltages(spec, after) or ()
-        within = all(lo - 1e-9 <= v <= h + 1e-9 for v, (lo, h) in zip(
-            reported, spec.voltage_limits, strict=False))
         out.append(CheckResult("reject_nonfinite", d["rejected_nonfinite"] == 2,
                                f"rejected_nonfinite +{d['rejected_nonfinite']} for 2 "
                                "non-finite commands (expected +2)"))
         out.append(CheckResult("reject_length", d["rejected_length"] == 2,
                                f"rejected_length +{d['rejected_length']} for 2 commands of "
                                "the wrong length (expected +2)"))
-        out.append(CheckResult("clamping", d["clamped"] >= 1 and within,
-                               f"clamped +{d['clamped']} for 1 command beyond the limits "
-                               f"(expected +1), reported voltages {reported} within "
-                               f"{spec.voltage_limits}: {within}"))
+        out.append(self._clamping(spec, volts, after))
+        t = self.stream(volts, 0.5)
+        after = self.status_after(t, keep=volts, until=applied) or after
         trips = cf.counter(after, "watchdog_trips")
         silence = self.stream(volts, 0.2)
         deadline = silence + round((self.timeout + spec.sample_period) * 1e9)
-        off = self.status_after(deadline)
+        # The first status that says the motors are off (the trip time is judged from
+        # held_from below, not from when a status happened to come).
+        off = self.status_after(deadline, until=lambda v: v.get("watchdog_active") == "true")
         zero = off is not None and cf.voltages(spec, off) == (0.0,) * n
-        out.append(CheckResult(
+        watchdog = CheckResult(
             "watchdog", zero and off is not None and off.get("watchdog_active") == "true"
             and cf.counter(off, "watchdog_trips") > trips,
             f"after {self.timeout + spec.sample_period:.3f} s of silence: voltages "
             f"{cf.voltages(spec, off) if off else None}, watchdog_active "
             f"{off.get('watchdog_active') if off else None}, watchdog_trips "
-            f"{trips} -> {cf.counter(off, 'watchdog_trips') if off else None}"))
+            f"{trips} -> {cf.counter(off, 'watchdog_trips') if off else None}")
         t = self.stream(volts, 0.5)
         back = self.status_after(t, keep=volts, until=applied)
         got = cf.voltages(spec, back) if back else None
+        out.append(self._trip_time(watchdog, back, silence, after))
         out.append(CheckResult("watchdog_recovery", back is not None and applied(back),
                                f"after commands resumed: voltages {got}, watchdog_active "
                                f"{back.get('watchdog_active') if back else None}"))
@@ -230,11 +287,12 @@ def run_checks(rig: str, namespace: str | None = None, duration: float = 2.0,
         probe.tach.clear()
         spin(duration)
         enc, tach = list(probe.enc), list(probe.tach)
+        window = (enc[0].received_ns, enc[-1].received_ns) if enc else (0, 0)
         out = cf.check_topics(spec, dict(probe.get_topic_names_and_types()), sensors_only)
         out += cf.check_qos(_endpoints(probe, spec, sensors_only))
         out += cf.check_samples(spec, enc, tach, int(0.9 * duration / spec.sample_period))
         if sensors_only:
-            return out
+            return out + cf.check_stamp_clock(enc, live=False)[0]
         # The command half reads the diagnostics only: 1000 samples/s would crowd them out
         # of a loaded probe.
         for sub in probe.sensor_subs:
@@ -242,6 +300,16 @@ def run_checks(rig: str, namespace: str | None = None, duration: float = 2.0,
         spin(max(0.0, min(wait, 1.5) - duration))
         name, values = (probe.diag[-1][1], probe.diag[-1][2]) if probe.diag else ("", None)
         out += cf.check_diagnostic_keys(spec, values, name)
+        # A live back end (real time): its stamps on the wall clock, delivered promptly.
+        live = values is not None and values.get("mode", "realtime") != "lockstep"
+        clock, lag = cf.check_stamp_clock(enc, live)
+        out += clock
+        probe.clock_offset_ns = round(lag * 1e9)
+        if live and all(r.ok for r in clock):
+            out += cf.check_delivery(spec, enc)   # (stamps on another clock: not judged)
+        during = [v for when, _, v in probe.diag if window[0] <= when <= window[1] + 500_000_000]
+        out += cf.check_rest_pose(spec, enc, all(v.get("watchdog_active") == "true"
+                                                 for v in during) if during else None)
         out += Check(probe, spin, command_timeout, min(wait, 5.0)).run(
             spec, volts or spec.check_volts)
         return out

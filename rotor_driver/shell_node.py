@@ -291,11 +291,15 @@ class PlantShell(Node):
         try:
             while not self._stopping.wait(period):
                 now = time.monotonic()
+                tripped = False
                 if self.supervises_watchdog():
                     with self._hw_lock:
                         if not self._closed and self.watchdog.expired(now):
                             self._motors_off_locked()
                             self._held_from = self.last_stamp
+                            tripped = True
+                if tripped:
+                    self.publish_diagnostics()     # at once: when it tripped, not 2 Hz
                 self._check_stall(now)
                 self.on_supervise(now)
                 if now >= next_graph:
