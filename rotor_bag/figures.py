@@ -20,6 +20,7 @@ from rotor_bag.series import (
     heli_closed_loop,
     named_series,
     require,
+    stored_offsets,
     trms_closed_loop,
 )
 from rotor_base import contract, registry
@@ -296,7 +297,7 @@ def trms_figures(bag: BagContents, entry: registry.RigEntry | None = None) -> di
     ns = contract.TRMS.namespace
     params = node_parameters(bag)
     tsmc, plant = _params_of(params, "tsmc_node"), _params_of(params, "trms_node")
-    loop = trms_closed_loop(bag, tsmc, run_info(bag))
+    loop = trms_closed_loop(bag, tsmc, run_info(bag), stored_offsets(params, contract.TRMS))
     if isinstance(loop, str):
         return {"error": loop}
     t = (loop.stamps - loop.stamps[0]) * 1e-9

@@ -23,7 +23,12 @@ import numpy as np
 from rotor_bag.figures import BAND, named_series, node_parameters, run_info
 from rotor_bag.prediction import Prediction
 from rotor_bag.reader import BagContents, BagError
-from rotor_bag.series import contract_closed_loop, heli_closed_loop, trms_closed_loop
+from rotor_bag.series import (
+    contract_closed_loop,
+    heli_closed_loop,
+    stored_offsets,
+    trms_closed_loop,
+)
 from rotor_base import contract, registry
 from rotor_base.excitation import Excitation, ExcitationParams
 
@@ -94,7 +99,8 @@ def _trms_series(bag: BagContents, entry: registry.RigEntry) -> RunSeries:
     del entry
     ns = contract.TRMS.namespace
     tsmc = _params(bag, "tsmc_node")
-    loop = trms_closed_loop(bag, tsmc, run_info(bag))
+    loop = trms_closed_loop(bag, tsmc, run_info(bag),
+                            stored_offsets(node_parameters(bag), contract.TRMS))
     if isinstance(loop, str):
         raise BagError(f"nothing to plot of the TRMS: {loop}")
     t_st, st = named_series(bag, f"{ns}/tsmc_state")

@@ -86,8 +86,20 @@ class TrmsLoop:
     source: str
 
 
-def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
-                     ) -> TrmsLoop | str:
+def stored_offsets(params: dict[str, dict[str, Any]], rig: contract.RigContract
+                   ) -> tuple[str, dict[str, Any]] | None:
+    """The node of ``rig``'s namespace whose stored parameters hold ``pitch_offset`` and
+    ``yaw_offset`` (a controller told the encoder offsets: ``law_node``, ``tsmc_node``, a
+    user's node started with them) and those parameters; None when there is none."""
+    for node, values in sorted(params.items()):
+        if (node.startswith(rig.namespace + "/") and "pitch_offset" in values
+                and "yaw_offset" in values):
+            return node, values
+    return None
+
+
+def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any],
+                     told: tuple[str, dict[str, Any]] | None = None) -> TrmsLoop | str:
     """The closed loop of a TRMS run, or why there is none (a sentence; a topic without
     the names the contract gives it raises :class:`BagError`).
 
@@ -114,15 +126,21 @@ def trms_closed_loop(bag: BagContents, tsmc: dict[str, Any], run: dict[str, Any]
         errors = np.column_stack([enc["pitch"][ie], enc["yaw"][ie]]) + offsets
         volts = np.column_stack([st["voltage_main"][is_], st["voltage_tail"][is_]])
         return TrmsLoop(common, errors, volts, st["saturated"][is_] > 0.5, "tsmc_state")
-    if "pitch_offset" not in run or "yaw_offset" not in run:
+    in_run = "pitch_offset" in run and "yaw_offset" in run
+    if not in_run and told is None:
         return ("no tsmc_state, and no encoder offsets in the run info (a bag of rig trms "
-                "--controller has them)")
+                "--controller has them) or in a controller's stored parameters "
+                "(pitch_offset, yaw_offset)")
     angles = np.column_stack([enc["pitch"], enc["yaw"]])
     topic = f"{ns}/{contract.TOPIC_MOTOR_VOLTAGE}"
     t_enc, angles, held = _held_commands(bag, contract.TRMS, run, t_enc, angles)
     if held is None:
         return f"no valid command on {topic}"
-    offsets = [number(run, f"{n}_offset", "the run info", text=True) for n in ("pitch", "yaw")]
+    # A run started by hand (a real rig's) has no run info: the offsets the controller
+    # was given then.
+    where, values, text = ("the run info", run, True) if in_run or told is None else (
+        told[0], told[1], False)
+    offsets = [number(values, f"{n}_offset", where, text=text) for n in ("pitch", "yaw")]
     at_limit = contract.at_limit(held, contract.TRMS.voltage_limits)
     return TrmsLoop(t_enc, angles + offsets, held, at_limit, "motor_voltage")
 

@@ -216,12 +216,14 @@ class LinkGate:
             self._open(False)
         elif missing and now - self._since > self.timeout:
             self.node.get_logger().warning(
-                f"lock-step: no {missing} within {self.timeout:g} s: joining without it "
-                "(its first messages may be lost; the run may not be deterministic)")
+                f"joining the graph: no {missing} within {self.timeout:g} s: joining "
+                "without it (its first messages may be lost; a lock-step run may not be "
+                "deterministic)")
             self._open(True)
         elif missing and now - self._logged > _LOG_PERIOD:
             self._logged = now
-            self.node.get_logger().info(f"lock-step: waiting for {missing}")
+            # In both modes: the first answer must reach the plant (not only in lock-step).
+            self.node.get_logger().info(f"joining the graph: waiting for {missing}")
 
     def _open(self, timed_out: bool) -> None:
         self.node.destroy_timer(self._timer)

@@ -206,6 +206,11 @@ def test_a_law_name_runs_law_node_and_a_command_runs_as_given() -> None:
     assert controller_command("examples.trms_lqr:TrmsLqr")[1:] == (
         "-m", "rotor_control.law_node", "--ros-args", "-p", "law:=examples.trms_lqr:TrmsLqr")
     assert controller_command(f"{sys.executable} -u x.py")[1:] == ("-u", "x.py")
+    # "python" is rig's own interpreter, whatever python the PATH has (the system's had no
+    # rclpy when rig ran from the venv without activating it).
+    assert controller_command("python examples/trms_lqr_node.py") == (
+        sys.executable, "examples/trms_lqr_node.py")
+    assert controller_command("python3 -u x.py")[0] == sys.executable
 
 
 def test_rig_refuses_a_bad_controller_in_one_line_on_either_rig() -> None:

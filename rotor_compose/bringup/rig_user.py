@@ -106,6 +106,11 @@ def controller_command(spec: str, rig: str = "trms") -> tuple[str, ...]:
         raise ConfigError(f"--controller {spec!r}: {err}") from err
     if not cmd:
         raise ConfigError("--controller '': expected a command line or module:Class")
+    if cmd[0] in ("python", "python3"):
+        # rig's own interpreter, the project's environment with rclpy: `.venv/bin/rig
+        # --controller "python my_node.py"` without an activated venv ran the system
+        # Python, which has no rclpy ("controller exited with code 1 before the run").
+        cmd = (sys.executable, *cmd[1:])
     if shutil.which(cmd[0]) is None:
         raise ConfigError(f"--controller {spec!r}: no program '{cmd[0]}' (not on PATH, not "
                           "an executable file)")
