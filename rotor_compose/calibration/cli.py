@@ -8,7 +8,10 @@ voltages sent, the recorder's provenance), fits the project's own model
 (grey box) with scipy's least squares, and writes a plant parameter file in
 the layout of the nominal one (fitted values replaced, the rest kept) plus a
 report: fitted values with 95 % intervals, what the data cannot tell apart,
-measured against predicted signals (docs/calibration.md).
+measured against predicted signals (docs/calibration.md). A fit that cannot serve
+(intervals spanning decades, a hover beyond the amplifier, no excitation) is refused:
+exit code 3, the report written, the parameter file not
+(:mod:`rotor_compose.calibration.verdict`).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from rotor_compose.calibration.data import CalibrationDataError, file_digest, lo
 from rotor_compose.calibration.fit import FitResult
 from rotor_compose.calibration.param_file import write_calibrated
 from rotor_compose.calibration.report import plot_fit, report_text, rms_table, write_json
+from rotor_compose.calibration.verdict import judge
 
 
 @dataclass(frozen=True)
@@ -47,12 +51,16 @@ class Calibrator:
         ``fit(bags, nominal_file, options) -> (FitResult, values, notes, parts)``.
     how : str
         How it fits, for the summary's first line.
+    hover : callable
+        ``hover(param_file) -> {command name: V}``: the hover voltages of a plant
+        parameter file's model (raises ``ModelError`` or ``ConfigError`` without one).
     """
 
     options: Callable[[argparse.Namespace], Any]
     fit: Callable[[Sequence[str], str, Any],
                   tuple[FitResult, dict[str, Any], dict[str, str], dict[str, Any]]]
     how: str
+    hover: Callable[[str], dict[str, float]]
 
 
 def calibrate_trms(bags: Sequence[str], nominal_file: str, options: Any
@@ -112,9 +120,32 @@ def _calibrate_heli(bags: Sequence[str], nominal_file: str, options: Any
     return calibrate_heli(bags, nominal_file, options)
 
 
+def _trms_hover(path: str) -> dict[str, float]:
+    from rotor_compose.analysis.trms import load_trms_params
+    from rotor_plant.trms.dc_motor import voltage_for_torque
+    from rotor_plant.trms.model import TrmsModel, hover_point
+
+    params = load_trms_params(path)
+    hp = hover_point(TrmsModel(params.model))
+    return {"main": voltage_for_torque(params.motor_main, hp.tau_m, hp.omega_m),
+            "tail": voltage_for_torque(params.motor_tail, hp.tau_r, hp.omega_r)}
+
+
+def _heli_hover(path: str) -> dict[str, float]:
+    from rotor_compose.analysis.heli import load_heli_params
+    from rotor_plant.heli3dof.model import hover_voltage
+    from rotor_plant.heli3dof.rig import true_p
+
+    params, _ = load_heli_params(path)
+    v = hover_voltage(true_p(params))
+    return {"front": v, "back": v}
+
+
 #: The two rigs' calibrations (``rotor_base.registry``'s ``calibration``).
-TRMS = Calibrator(_trms_options, calibrate_trms, "{evaluations} model evaluations")
-HELI3DOF = Calibrator(_heli_options, _calibrate_heli, "linear least squares per axis")
+TRMS = Calibrator(_trms_options, calibrate_trms, "{evaluations} model evaluations",
+                  _trms_hover)
+HELI3DOF = Calibrator(_heli_options, _calibrate_heli, "linear least squares per axis",
+                      _heli_hover)
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -143,7 +174,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"  on {time.strftime('%Y-%m-%d %H:%M:%S %z')}",
               "  Report: " + (str(Path(args.report) / "report.md") if args.report else "none"),
               ""]
-    write_calibrated(nominal_file, args.out, entry.node_name, values, notes, header)
+    # Written beside the destination first: the verdict reads the fitted model from it,
+    # and a refused fit must not replace (or become) the file a user points a rig at.
+    out = Path(args.out)
+    trial = out.with_name(f".{out.name}.trial")
+    write_calibrated(nominal_file, str(trial), entry.node_name, values, notes, header)
+    try:
+        hover: dict[str, float] | str = calibrator.hover(str(trial))
+    except (ModelError, ConfigError, ValueError) as err:
+        hover = str(err)
+    verdict = judge(result, records, hover, entry.contract.voltage_limits,
+                    entry.contract.command_names)
+    if verdict.refused:
+        trial.unlink()
+    else:
+        trial.replace(out)
     summary = {"rig": args.rig,
                "bags": [{"path": str(r.path), "sha256": r.sha256, "duration": r.duration,
                          "usable_fraction": float(r.valid.mean()), "unusable": r.unusable,
@@ -152,13 +197,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                "recorded_by": versions, "calibrated_by": me, "model": parts["model"],
                "nominal_file": nominal_file, "nominal_sha256": nominal_digest,
                "out": args.out, "wall_time": wall, **result.as_dict(),
-               "prediction_rms": parts["rms"], "written": values}
+               "prediction_rms": parts["rms"],
+               "written": {} if verdict.refused else values,
+               "hover_voltage": hover if isinstance(hover, dict) else None,
+               "verdict": verdict.as_dict()}
     if args.report:
         rep = Path(args.report)
         rep.mkdir(parents=True, exist_ok=True)
         (rep / "report.md").write_text(report_text(
             args.rig, records, parts["model"], nominal_file, result, parts["structural"],
-            parts["rms"], calibrated_by, nominal_digest), encoding="utf-8")
+            parts["rms"], calibrated_by, nominal_digest, verdict.as_dict()),
+            encoding="utf-8")
         write_json(rep / "report.json", summary)
         plot_fit(rep / "fit.png", records[0], *parts["plot"])
     return summary
@@ -168,8 +217,9 @@ def format_summary(s: dict[str, Any]) -> str:
     """The printed summary."""
     calibrator: Calibrator = registry.served(s["rig"], "calibration", "rotor_calibrate")
     how = calibrator.how.format(**s)
+    wrote = "REFUSED, wrote no file" if s["verdict"]["refused"] else f"wrote {s['out']}"
     lines = [f"rotor_calibrate {s['rig']}: {len(s['bags'])} bag(s), {how}, "
-             f"{s['wall_time']:.1f} s; wrote {s['out']}",
+             f"{s['wall_time']:.1f} s; {wrote}",
              f"  cost {s['cost_nominal']:.4g} (nominal) -> {s['cost']:.4g} (fitted)"]
     for n, p in s["parameters"].items():
         lines.append(f"  {n:24s} {p['nominal']:11.5g} -> {p['fitted']:11.5g}  95 % "
@@ -177,12 +227,17 @@ def format_summary(s: dict[str, Any]) -> str:
     bad = [c["combination"] for c in s["combinations"] if not c["identified"]]
     lines.append("  not identified: " + ("; ".join(bad) if bad else "none (every combination "
                                          "of the fitted parameters is determined)"))
+    lines += [f"  REFUSED: {why}" for why in s["verdict"]["refused"]]
+    lines += [f"  WARN: {why}" for why in s["verdict"]["warnings"]]
     return "\n".join(lines)
 
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     """The command line of ``rotor_calibrate`` (also for scripts: ``run(parse_args([...]))``)."""
-    ap = argparse.ArgumentParser(prog="rotor_calibrate", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="rotor_calibrate", description=__doc__.split("\n\n")[0],
+                                 epilog="Exit codes: 0 the file written; 2 bad options or "
+                                 "bags; 3 a fit that cannot serve, refused (the report "
+                                 "written, the file not; docs/calibration.md).")
     ap.add_argument("rig", choices=registry.rig_choices(ap.error, "calibration"),
                     help="which rig")
     ap.add_argument("bags", nargs="+", help="bags of the rig (.mcap files or rosbag2 folders)")
@@ -218,6 +273,14 @@ def main(argv: Sequence[str] | None = None) -> None:
         sys.stdout.write(json.dumps(summary, indent=2, default=_plain) + "\n")
     else:
         sys.stdout.write(format_summary(summary) + "\n")
+    refused = summary["verdict"]["refused"]
+    if refused:
+        # One line on stderr, the reasons in the summary and the report (docs/calibration.md).
+        where = f"; report in {args.report}" if args.report else ""
+        more = f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""
+        sys.stderr.write(f"rotor_calibrate: refused, {args.out} not written: "
+                         f"{refused[0]}{more}{where}\n")
+        sys.exit(3)
 
 
 def _plain(obj: Any) -> Any:

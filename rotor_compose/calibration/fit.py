@@ -195,7 +195,12 @@ def fit_log_params(names: Sequence[str], nominal: Sequence[float] | Array,
     for s, v in zip(sv, vt, strict=True):
         v = v * (1 if v[np.argmax(np.abs(v))] > 0 else -1)
         sd = float(np.sqrt(s2 * inflation) / s) if s > 0 else float("inf")
-        combos.append(Combination(v, float(s), sd, bool(np.exp(Z95 * sd) < IDENTIFIED_FACTOR)))
-    return FitResult(tuple(names), p0, value, value * np.exp(-Z95 * std),
-                     value * np.exp(Z95 * std), std, combos, 0.5 * float(r0 @ r0),
+        # Compared in logs: a combination the data do not determine has an sd whose
+        # exponential overflows (the RuntimeWarning a fit without excitation printed).
+        combos.append(Combination(v, float(s), sd,
+                                  bool(Z95 * sd < np.log(IDENTIFIED_FACTOR))))
+    # The interval's ends in logs first, clipped to what a float holds: inf, not a warning.
+    span = np.minimum(Z95 * std, 700.0)
+    return FitResult(tuple(names), p0, value, value * np.exp(-span),
+                     value * np.exp(span), std, combos, 0.5 * float(r0 @ r0),
                      0.5 * float(data_res @ data_res), inflation, int(sol.nfev))

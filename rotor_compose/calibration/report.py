@@ -23,8 +23,12 @@ WHY = {"readings": "readings not finite", "next_sample": "next sample not record
 
 def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file: str,  # noqa: PLR0913, PLR0917 (the report's parts)
                 result: FitResult, structural: Sequence[str], rms: dict[str, Any],
-                calibrated_by: str = "", nominal_sha256: str = "") -> str:
+                calibrated_by: str = "", nominal_sha256: str = "",
+                verdict: dict[str, list[str]] | None = None) -> str:
     """The report as Markdown (``report.md``).
+
+    ``verdict``: :meth:`rotor_compose.calibration.verdict.Verdict.as_dict`, said first
+    (a refused fit's report is still written: it says why).
 
     Says which bags (path, SHA-256 of the content, the recorder's provenance),
     which version (of the recording and of this calibration: package.xml's
@@ -34,6 +38,7 @@ def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file
              f"Rig: {rig}. Model: {model}. Starting point (nominal parameter file): "
              f"`{nominal_file}`" + (f", sha256 `{nominal_sha256}`" if nominal_sha256 else "")
              + "." + (f" Calibrated by {calibrated_by}." if calibrated_by else ""), "",
+             *_verdict_lines(verdict),
              "## Bags", "",
              "| bag | sha256 | duration [s] | samples | usable | unusable: why (samples) | "
              "commands paired by | recorded by (version, git) | command |",
@@ -83,6 +88,21 @@ def report_text(rig: str, records: Sequence[RigRecord], model: str, nominal_file
         lines.append(f"| {name} | {a:.4g} | {b:.4g} |")
     lines += ["", "Plot: `fit.png` (measured, nominal and calibrated prediction, residuals)."]
     return "\n".join(lines) + "\n"
+
+
+def _verdict_lines(verdict: dict[str, list[str]] | None) -> list[str]:
+    """The verdict, first in the report: refused (no file written) and warnings."""
+    if not verdict:
+        return []
+    out = []
+    if verdict["refused"]:
+        out += ["## Refused: no parameter file written", "",
+                *(f"- {why}" for why in verdict["refused"]), "",
+                "A fit that cannot serve is not written (docs/calibration.md, \"When a fit "
+                "is refused\"): record the identification scenario, or a longer run.", ""]
+    if verdict["warnings"]:
+        out += ["## Warnings", "", *(f"- {why}" for why in verdict["warnings"]), ""]
+    return out
 
 
 def rms_table(names: Sequence[str], units: Sequence[str], y: Sequence[Array],
