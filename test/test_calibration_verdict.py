@@ -59,6 +59,22 @@ def test_a_fit_that_cannot_serve_is_refused_for_its_reason(fit, hover, u_std, re
         assert got.startswith(want), got
 
 
+@pytest.mark.parametrize(("held_out", "refused", "warned"), [
+    ((10.0, 4.0), False, False),      # predicts the data it never saw better than nominal
+    ((10.0, 10.4), False, False),     # matches it: a nominal file that is the rig already
+    ((10.0, 12.0), True, False),      # worse: refused
+    ("bag 'x.mcap': no run of 3 s of usable samples", False, True),   # too short to judge
+])
+def test_the_prediction_on_held_out_data_is_judged(held_out, refused, warned) -> None:
+    verdict = judge(_fit([0.8, 0.9], [1.2, 1.1]), [_record(0.4)], {"main": 1.4, "tail": 0.7},
+                    LIMITS, NAMES, held_out)
+    assert bool(verdict.refused) == refused, verdict
+    assert bool(verdict.warnings) == warned, verdict
+    if refused:
+        assert verdict.refused[0].endswith("predicts worse than the nominal model: cost 12 "
+                                           "against 10 (at most 5 % more)")
+
+
 def test_residuals_correlated_in_time_are_a_warning_not_a_refusal() -> None:
     verdict = judge(_fit([0.8, 0.9], [1.2, 1.1], inflation=40.0), [_record(0.4)],
                     {"main": 1.4, "tail": 0.7}, LIMITS, NAMES)

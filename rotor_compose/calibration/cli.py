@@ -9,9 +9,9 @@ voltages sent, the recorder's provenance), fits the project's own model
 the layout of the nominal one (fitted values replaced, the rest kept) plus a
 report: fitted values with 95 % intervals, what the data cannot tell apart,
 measured against predicted signals (docs/calibration.md). A fit that cannot serve
-(intervals spanning decades, a hover beyond the amplifier, no excitation) is refused:
-exit code 3, the report written, the parameter file not
-(:mod:`rotor_compose.calibration.verdict`).
+(intervals spanning decades, a hover beyond the amplifier, no excitation, a prediction
+on held-out data worse than the nominal model's) is refused: exit code 3, the report
+written, the parameter file not (:mod:`rotor_compose.calibration.verdict`).
 """
 
 from __future__ import annotations
@@ -54,6 +54,9 @@ class Calibrator:
     hover : callable
         ``hover(param_file) -> {command name: V}``: the hover voltages of a plant
         parameter file's model (raises ``ModelError`` or ``ConfigError`` without one).
+    holdout : callable
+        ``holdout(records, nominal_file, options, share) -> (cost nominal, cost fitted)``:
+        fitted on the first ``1 - share`` of each bag, the prediction cost on the rest.
     """
 
     options: Callable[[argparse.Namespace], Any]
@@ -61,6 +64,7 @@ class Calibrator:
                   tuple[FitResult, dict[str, Any], dict[str, str], dict[str, Any]]]
     how: str
     hover: Callable[[str], dict[str, float]]
+    holdout: Callable[[Sequence[Any], str, Any, float], tuple[float, float]]
 
 
 def calibrate_trms(bags: Sequence[str], nominal_file: str, options: Any
@@ -141,11 +145,28 @@ def _heli_hover(path: str) -> dict[str, float]:
     return {"front": v, "back": v}
 
 
+def _trms_holdout(records: Sequence[Any], nominal_file: str, options: Any, share: float
+                  ) -> tuple[float, float]:
+    from rotor_compose.calibration.trms import holdout_costs
+
+    return holdout_costs(records, load_ros_params(nominal_file, "trms_node"), options, share)
+
+
+def _heli_holdout(records: Sequence[Any], nominal_file: str, options: Any, share: float
+                  ) -> tuple[float, float]:
+    from rotor_compose.calibration.heli import holdout_costs
+
+    return holdout_costs(records, load_ros_params(nominal_file, "heli3dof_node"), options,
+                         share)
+
+
 #: The two rigs' calibrations (``rotor_base.registry``'s ``calibration``).
 TRMS = Calibrator(_trms_options, calibrate_trms, "{evaluations} model evaluations",
-                  _trms_hover)
+                  _trms_hover, _trms_holdout)
 HELI3DOF = Calibrator(_heli_options, _calibrate_heli, "linear least squares per axis",
-                      _heli_hover)
+                      _heli_hover, _heli_holdout)
+#: The share of each bag held out of a second fit, to judge its prediction.
+HOLDOUT_SHARE = 0.25
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -183,8 +204,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         hover: dict[str, float] | str = calibrator.hover(str(trial))
     except (ModelError, ConfigError, ValueError) as err:
         hover = str(err)
+    try:
+        held_out: tuple[float, float] | str = calibrator.holdout(
+            records, nominal_file, options, HOLDOUT_SHARE)
+    except (ConfigError, ModelError, CalibrationDataError) as err:
+        held_out = str(err)      # too little held out to judge (said, not refused)
     verdict = judge(result, records, hover, entry.contract.voltage_limits,
-                    entry.contract.command_names)
+                    entry.contract.command_names, held_out)
     if verdict.refused:
         trial.unlink()
     else:
@@ -200,6 +226,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                "prediction_rms": parts["rms"],
                "written": {} if verdict.refused else values,
                "hover_voltage": hover if isinstance(hover, dict) else None,
+               "held_out": ({"share": HOLDOUT_SHARE, "cost_nominal": held_out[0],
+                             "cost_fitted": held_out[1]} if isinstance(held_out, tuple)
+                            else {"share": HOLDOUT_SHARE, "not_judged": held_out}),
                "verdict": verdict.as_dict()}
     if args.report:
         rep = Path(args.report)

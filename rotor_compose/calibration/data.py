@@ -13,7 +13,7 @@ be the physics). Bags are files or rosbag2 folders (``metadata.yaml`` beside one
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +87,21 @@ class RigRecord:
     def duration(self) -> float:
         """Time from the first to the last sample [s]."""
         return float(self.t[-1] - self.t[0]) if len(self.t) else 0.0
+
+
+def split_record(rec: RigRecord, share: float) -> tuple[RigRecord, RigRecord]:
+    """The record cut in two at ``1 - share`` of its samples: (head, tail), the tail
+    held out of a fit to judge its prediction. The head's last sample is not usable
+    (its next one is in the tail)."""
+    cut = round(len(rec.t) * (1.0 - share))
+
+    def part(a: int, b: int) -> RigRecord:
+        valid = rec.valid[a:b].copy()
+        if b < len(rec.t) and len(valid):
+            valid[-1] = False
+        return replace(rec, t=rec.t[a:b], y=rec.y[a:b], u=rec.u[a:b], valid=valid)
+
+    return part(0, cut), part(cut, len(rec.t))
 
 
 def file_digest(path: str | Path) -> str:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from rotor_base.errors import ConfigError
 from rotor_base.paramspec import build, split_params
-from rotor_compose.calibration.data import RigRecord, load_record
+from rotor_compose.calibration.data import RigRecord, load_record, split_record
 from rotor_compose.calibration.fit import (
     IDENTIFIED_FACTOR,
     Z95,
@@ -275,3 +275,19 @@ def calibrate_heli(bags: Sequence[str], nominal_file: str, options: HeliFitOptio
                               [p[m] for p, m in zip(fitted_pred, masks, strict=True)]),
              "plot": (CHANNELS, units, records[0].y, nominal_pred[0], fitted_pred[0], None)}
     return result, values, notes, parts
+
+
+def holdout_costs(records: Sequence[RigRecord], nominal_flat: Mapping[str, Any],
+                  options: HeliFitOptions, share: float) -> tuple[float, float]:
+    """Fit the first ``1 - share`` of each bag; return half the sum of squared prediction
+    errors [rad^2] on the rest (open-loop replay in segments, :func:`predict`) with the
+    nominal and with that fit's p."""
+    heads, tails = zip(*(split_record(r, share) for r in records), strict=True)
+    cal = HeliCalibration(heads, nominal_flat, options)
+    fitted = cal.fit()
+    costs = []
+    for p in (cal.nominal, fitted.value):
+        err = [t.y - predict(p, t, cal.base) for t in tails]
+        sq = np.concatenate([e[np.all(np.isfinite(e), axis=1)].ravel() for e in err])
+        costs.append(0.5 * float(sq @ sq))
+    return costs[0], costs[1]

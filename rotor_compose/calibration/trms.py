@@ -30,7 +30,7 @@ from scipy.signal import savgol_filter
 from rotor_base.errors import ConfigError
 from rotor_base.jit import njit
 from rotor_base.paramspec import build, split_params
-from rotor_compose.calibration.data import RigRecord
+from rotor_compose.calibration.data import RigRecord, split_record
 from rotor_compose.calibration.fit import FitResult, fit_log_params
 from rotor_plant.trms.dc_motor import pack_motor
 from rotor_plant.trms.kernels import advance_k
@@ -257,3 +257,20 @@ class TrmsCalibration:
         """Fit the parameters named in the options (see :func:`fit_log_params`)."""
         return fit_log_params(self.options.fit, self.nominal_values(), self.residuals,
                               len(CHANNELS))
+
+
+def holdout_costs(records: Sequence[RigRecord], nominal_flat: Mapping[str, Any],
+                  options: TrmsFitOptions, share: float) -> tuple[float, float]:
+    """Fit the first ``1 - share`` of each bag; return half the sum of squared weighted
+    prediction errors on the rest with the nominal and with that fit's values.
+
+    Raises
+    ------
+    ConfigError
+        A held-out part without a whole segment of usable samples.
+    """
+    heads, tails = zip(*(split_record(r, share) for r in records), strict=True)
+    fitted = TrmsCalibration(heads, nominal_flat, options).fit()
+    held = TrmsCalibration(tails, nominal_flat, options)
+    r_nom, r_fit = held.residuals(held.nominal_values()), held.residuals(fitted.value)
+    return 0.5 * float(r_nom @ r_nom), 0.5 * float(r_fit @ r_fit)
