@@ -25,9 +25,12 @@ TS = 2_000_000
 
 
 def write_user_run(path: Path, commands: dict[int, list[float]], n: int = 200,
-                   run: dict[str, str] | None = None) -> Path:
+                   run: dict[str, str] | None = None,
+                   params: dict[str, str] | None = None) -> Path:
     """Encoders (pitch 0.01 rad read) at 500 Hz and, for sample k in ``commands``, one
-    ``motor_voltage`` logged 0.5 ms after it, as a recorder receives an answer."""
+    ``motor_voltage`` logged 0.5 ms after it, as a recorder receives an answer; ``run``
+    the run info (``{}``: none, a run recorded by hand), ``params`` a node's stored
+    parameters."""
     with open(path, "wb") as f:
         w = Writer(f, chunk_size=4096, compression=CompressionType.ZSTD)
         w.start(profile="ros2", library="test")
@@ -37,9 +40,12 @@ def write_user_run(path: Path, commands: dict[int, list[float]], n: int = 200,
                                full_definition("std_msgs/msg/Float64MultiArray").encode())
         enc = w.register_channel("/trms/encoders", "cdr", js)
         cmd = w.register_channel("/trms/motor_voltage", "cdr", fa)
-        w.add_metadata(METADATA_RUN, run if run is not None else {
-            "rig": "trms", "scenario": "start_offset", "event_time": "0.0",
-            "pitch_offset": "-0.5", "yaw_offset": "0.25"})
+        if run != {}:
+            w.add_metadata(METADATA_RUN, run if run is not None else {
+                "rig": "trms", "scenario": "start_offset", "event_time": "0.0",
+                "pitch_offset": "-0.5", "yaw_offset": "0.25"})
+        if params is not None:
+            w.add_metadata("ros_parameters", params)
         for k in range(n):
             t = T0 + TS * k
             m = JointState(name=["pitch", "yaw"], position=[0.01, 0.0])
@@ -67,6 +73,29 @@ def test_commands_are_paired_held_and_the_offsets_come_from_the_run_info(tmp_pat
     want = [[1.0, 0.5]] * 5 + [[2.5, -0.2]] * 5          # held; clipped to the contract
     np.testing.assert_array_equal(loop.volts, want)
     np.testing.assert_array_equal(loop.saturated, [False] * 5 + [True] * 5)
+
+
+def test_a_hand_started_run_takes_the_offsets_its_controller_was_given(tmp_path) -> None:
+    """A bag of a user's controller on a real rig, recorded by hand: no run info, so the
+    encoder offsets come from the controller's stored parameters (was: "no tsmc_state,
+    and no encoder offsets in the run info", no figures)."""
+    answers = {k: [1.0, 0.5] for k in range(200)}
+    told = {"node": "/trms/law_node",
+            "parameters": "law: my_law:MyLaw\npitch_offset: -0.5\nyaw_offset: 0.25\n"}
+    out = run_cli(review_main, str(write_user_run(tmp_path / "hand.mcap", answers, run={},
+                                                  params=told)), "--json")
+    assert out.returncode == 0, out.stderr
+    fig = json.loads(out.stdout)["rigs"]["trms"]
+    assert fig["commands_from"] == "motor_voltage"
+    # The readings plus the offsets the controller was given, held all run.
+    np.testing.assert_allclose([fig["final_error"]["pitch"], fig["final_error"]["yaw"]],
+                               [0.49, 0.25], atol=1e-12)
+    np.testing.assert_allclose(fig["control_effort_rms"], [1.0, 0.5], atol=1e-3)
+    # Without a controller that was told them, the review says where it looked.
+    other = {"node": "/trms/other", "parameters": "gain: 1.0\n"}
+    out = run_cli(review_main, str(write_user_run(tmp_path / "none.mcap", answers, run={},
+                                                  params=other)))
+    assert "or in a controller's stored parameters (pitch_offset, yaw_offset)" in out.stdout
 
 
 def test_review_prints_the_figures_of_a_bag_without_controller_state(tmp_path) -> None:

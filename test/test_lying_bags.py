@@ -5,7 +5,6 @@ module."""
 
 from __future__ import annotations
 
-import json
 import re
 import struct
 import subprocess
@@ -20,10 +19,8 @@ from conftest import ROOT, run_cli
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from mcap.writer import CompressionType, Writer
-from numpy.testing import assert_allclose
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 from rotor_bag.msgdefs import full_definition
 from rotor_bag.review import main as review_main
@@ -277,52 +274,3 @@ def test_generated_lying_bags_give_one_line_or_a_review(enc_names, state_names, 
     new = {m.split(".")[0] for m in set(_sys.modules) - modules}
     assert not new & {"this", "os", "etc", "antigravity"}, new
     assert peak < 64 * 2**20
-
-
-def _hand_started(path: Path, node: str, params: str) -> Path:
-    """A TRMS run recorded by hand (no run info, no tsmc_state): encoders, tachometers and
-    motor_voltage, one command after each sample, and the controller's stored
-    parameters, as a real rig's recording of a user's node is."""
-    with open(path, "wb") as f:
-        w = Writer(f, chunk_size=4096, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="test")
-        js = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
-                               full_definition("sensor_msgs/msg/JointState").encode())
-        fa = w.register_schema("std_msgs/msg/Float64MultiArray", "ros2msg",
-                               full_definition("std_msgs/msg/Float64MultiArray").encode())
-        enc = w.register_channel(ENC, "cdr", js)
-        tach = w.register_channel("/trms/tachometers", "cdr", js)
-        cmd = w.register_channel("/trms/motor_voltage", "cdr", fa)
-        w.add_metadata("ros_parameters", {"node": node, "parameters": params})
-        for k in range(1000):
-            t = 1_000_000_000 + 2_000_000 * k
-            m = JointState(name=["pitch", "yaw"], position=[0.01, -0.02])
-            m.header.stamp.sec, m.header.stamp.nanosec = divmod(t, 1_000_000_000)
-            w.add_message(enc, log_time=t, publish_time=t, data=serialize_message(m))
-            s = JointState(name=["main_rotor", "tail_rotor"], velocity=[100.0, 10.0])
-            s.header.stamp = m.header.stamp
-            w.add_message(tach, log_time=t, publish_time=t, data=serialize_message(s))
-            c = Float64MultiArray(data=[1.0, 0.5])
-            w.add_message(cmd, log_time=t + 500_000, publish_time=t + 500_000,
-                          data=serialize_message(c))
-        w.finish()
-    return path
-
-
-def test_a_hand_started_run_takes_the_offsets_its_controller_was_given(tmp_path) -> None:
-    """A bag of a user's controller on a real rig, recorded by hand: no rig run info, so
-    the encoder offsets come from the controller's stored parameters (was: "no
-    tsmc_state, and no encoder offsets in the run info", no figures)."""
-    bag = _hand_started(tmp_path / "hand.mcap", "/trms/law_node",
-                        "law: my_law:MyLaw\npitch_offset: -0.5\nyaw_offset: 0.25\n")
-    out = review(bag, "--json")
-    assert out.returncode == 0, out.stderr
-    fig = json.loads(out.stdout)["rigs"]["trms"]
-    assert fig["commands_from"] == "motor_voltage"
-    # Errors: the readings plus the offsets (0.01 - 0.5, -0.02 + 0.25), held all run.
-    assert_allclose([fig["final_error"]["pitch"], fig["final_error"]["yaw"]], [0.49, 0.23],
-                    atol=1e-12)
-    assert_allclose(fig["control_effort_rms"], [1.0, 0.5], atol=1e-3)
-    # Without any controller that was told them: the review says where it looked.
-    out = review(_hand_started(tmp_path / "none.mcap", "/trms/other", "gain: 1.0\n"))
-    assert "or in a controller's stored parameters (pitch_offset, yaw_offset)" in out.stdout
