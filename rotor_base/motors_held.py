@@ -24,9 +24,9 @@ drops commands) leaves no gap in the stamps: only the plant knows. Its diagnosti
 (``held_from``, ``held_to``: the span its watchdog last held the motors, published at
 once when they come on again; docs/contract.md), and :meth:`MotorsHeld.plant_held` takes
 that span: the law is told before its next answer, unless a gap told it already. Over
-DDS the span arrives on its own topic, in lock-step as a rule before the next sample
-(the plant publishes it before that sample), so a lock-step run and ``rotor_sim`` are
-the same run unless the span comes late.
+DDS the span comes on the diagnostics topic, not with the samples; in lock-step the
+plant publishes it before the next sample, so a lock-step run and ``rotor_sim`` are the
+same run unless it arrives after that sample (tested: it did not).
 """
 
 from __future__ import annotations
