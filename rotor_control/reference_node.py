@@ -88,12 +88,16 @@ class ReferenceNode(Node):
 
     def _on_sample(self, msg: JointState) -> None:
         angles = pick(msg, _READ)
-        if angles is None:
+        t = msg_seconds(msg.header.stamp)
+        last = self.track.t_last
+        if angles is None or (last is not None and not t > last):
             # A sample without the joints cannot start or drive the model; the next good
-            # one advances it over the whole interval.
+            # one advances it over the whole interval. A stamp not after the last one
+            # answered (a repeated sample, a second publisher) is not answered again: a
+            # controller pairing by stamp would get two references for one sample.
             self.counts["bad_samples"] += 1
             return
-        ref = self.track.step(msg_seconds(msg.header.stamp), *angles)
+        ref = self.track.step(t, *angles)
         self.counts["samples"] += 1
         self.pub.publish(joint_state(contract.REFERENCE_JOINTS, msg.header.stamp,
                                      ref.outputs, ref.rates))

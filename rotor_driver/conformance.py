@@ -115,7 +115,7 @@ WATCHDOG_SLACK = 0.05
 MIN_TO_JUDGE = 50
 PRESENT_WARN = 0.9
 PRESENT_FAIL = 0.5
-#: The median step may differ from Ts by this fraction (the rate check).
+#: The period of the stamps' grid may differ from Ts by this fraction (the rate check).
 RATE_TOLERANCE = 0.02
 #: Encoder and tachometer samples paired (same stamp): at least this fraction.
 PAIRED = 0.99
@@ -364,9 +364,18 @@ def check_stamps(spec: RigSpec, stamps: Sequence[int]) -> list[CheckResult]:
     steps = np.diff(np.asarray(stamps, dtype=np.int64)).astype(np.float64) * 1e-9
     if steps.size == 0:
         return [CheckResult("stamps", False, "fewer than two samples")]
-    median = float(np.median(steps))
-    rate = CheckResult("rate", abs(median - ts) <= RATE_TOLERANCE * ts,
-                       f"median step {median * 1e3:.4f} ms, expected {ts * 1e3:g} ms "
+    # The rate is the period of the grid the stamps define (a line through them, one
+    # place per sample period), not the median step: a driver starved of CPU that
+    # misses every other sample has a median step of 2 Ts and its stamps are still right
+    # (a loaded suite failed an honest driver so: "median step 3.8370 ms").
+    jitter, shared, _ = grid_jitter(stamps, ts)
+    # The period from the distinct increasing stamps: a repeated stamp is the stamp
+    # rule's to fail, not a faster clock.
+    increasing = np.unique(np.asarray(stamps, dtype=np.int64))
+    period = grid_jitter(list(increasing), ts)[2] if len(increasing) > 1 else ts
+    rate = CheckResult("rate", abs(period - ts) <= RATE_TOLERANCE * ts,
+                       f"period of the stamps' grid {period * 1e3:.4f} ms (median step "
+                       f"{float(np.median(steps)) * 1e3:.4f} ms), expected {ts * 1e3:g} ms "
                        f"+- {100 * RATE_TOLERANCE:g} %")
     problems = []
     if np.any(steps <= 0):
@@ -378,7 +387,6 @@ def check_stamps(spec: RigSpec, stamps: Sequence[int]) -> list[CheckResult]:
     if on_grid < ON_GRID:
         problems.append(f"{100 * on_grid:.1f} % of steps within {100 * STEP_TOLERANCE:g} % "
                         f"of a whole number of Ts, expected >= {100 * ON_GRID:g} %")
-    jitter, shared = grid_jitter(stamps, ts)
     worst = int(np.argmax(np.abs(jitter)))
     beyond = int(np.sum(np.abs(jitter) > JITTER_BOUND * ts))
     if beyond:
@@ -398,15 +406,15 @@ def check_stamps(spec: RigSpec, stamps: Sequence[int]) -> list[CheckResult]:
     return [rate, _result("stamps", problems, good)]
 
 
-def grid_jitter(stamps: Sequence[int], ts: float) -> tuple[np.ndarray, int]:
-    """Each stamp's distance [s] from its place on the grid the stamps define, and how
-    many stamps fall in a place already taken.
+def grid_jitter(stamps: Sequence[int], ts: float) -> tuple[np.ndarray, int, float]:
+    """Each stamp's distance [s] from its place on the grid the stamps define, how many
+    stamps fall in a place already taken, and the grid's period [s].
 
     The places: one on from the last for each step of about one period (a step of n
     periods, n places: missed samples), then a least-squares line through (place,
     stamp) (the back end's own clock rate and phase) and each stamp's nearest place on
-    it, twice. Returns the residuals less their median, shape (n,), and the count of
-    repeated places.
+    it, twice. Returns the residuals less their median, shape (n,), the count of
+    repeated places and the line's slope.
     """
     t = (np.asarray(stamps, dtype=np.int64) - int(stamps[0])).astype(np.float64) * 1e-9
     slot = np.concatenate([[0.0], np.cumsum(np.maximum(np.round(np.diff(t) / ts), 1.0))])
@@ -418,7 +426,8 @@ def grid_jitter(stamps: Sequence[int], ts: float) -> tuple[np.ndarray, int]:
             slope, icpt = ts, 0.0
         slot = np.round((t - icpt) / slope)
     resid = t - (icpt + slope * slot)
-    return resid - float(np.median(resid)), int(len(slot) - len(np.unique(slot)))
+    return (resid - float(np.median(resid)), int(len(slot) - len(np.unique(slot))),
+            float(slope))
 
 
 def check_diagnostic_keys(spec: RigSpec, values: dict[str, str] | None, name: str

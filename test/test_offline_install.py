@@ -144,8 +144,11 @@ def test_repair_analysis_simulation_and_calibration_without_ros(offline_venv, re
             out = tmp_path / f"cal_{rig}_{name}.yaml"
             res = _run(bindir / "rotor_calibrate", rig, str(recorded_runs(rig).bag),
                        "--out", str(out), "--json", cwd=tmp_path)
-            assert res.returncode == 0, res.stderr[-2000:]
+            # The shared runs are no identification experiment: the fit may be refused
+            # (exit 3, issue 24); either way both installs must give the same verdict.
+            assert res.returncode in (0, 3), res.stderr[-2000:]
             fitted[name] = json.loads(res.stdout)
+        assert fitted["a"]["verdict"] == fitted["b"]["verdict"]
         for key in ("parameters", "combinations", "cost_nominal", "cost",
                     "covariance_inflation", "evaluations", "prediction_rms"):
             _close(fitted["a"][key], fitted["b"][key], (rig, key))

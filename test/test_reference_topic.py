@@ -89,8 +89,11 @@ def test_a_sample_without_the_joints_is_skipped_and_the_next_one_answered(procs,
     pub.publish(sample(1, ["pitch", "travel"]))                  # no elevation
     pub.publish(sample(2, ["elevation", "pitch", "travel"]))
     assert ros_node.spin_until(lambda: got[-1].header.stamp.nanosec == 4_000_000 and any(
-        d.get("bad_samples") == "1" for d in diags), 30)
-    assert {m.header.stamp.nanosec for m in got} == {0, 4_000_000}
+        int(d.get("bad_samples", "0")) >= 1 for d in diags), 30)
+    # One answer per stamp: sample 0, published again until answered (on a loaded machine
+    # several copies were in flight), is not answered twice (it was: the reference at
+    # rest a second time, taken for sample 2's by this test in a loaded suite).
+    assert [m.header.stamp.nanosec for m in got] == [0, 4_000_000]
     track = TrackingReference(ReferenceParams())
     track.step(0.0, -0.3, -0.3)
     want = track.step(0.004, -0.3, -0.3)
