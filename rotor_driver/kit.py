@@ -144,3 +144,30 @@ class Watchdog:
         with self._lock:
             self.active = True
             self._last = -math.inf
+
+
+class HeldSpan:
+    """The last span a watchdog held the motors, as sample stamps [ns]: off when it
+    tripped (the last sample then), on again when a valid command came (the plant's
+    ``held_from``, ``held_to``; docs/contract.md). The shell's and the emulator core's."""
+
+    def __init__(self) -> None:
+        self.last: tuple[int, int] | None = None
+        self._off: int | None = None
+
+    def off(self, stamp_ns: int) -> None:
+        """The motors went off after the sample stamped ``stamp_ns`` (kept if already off)."""
+        if self._off is None:
+            self._off = stamp_ns
+
+    def on(self, stamp_ns: int) -> bool:
+        """A valid command turned them on at sample ``stamp_ns``; True when that closed a
+        span (:attr:`last` is new)."""
+        if self._off is None:
+            return False
+        self.last, self._off = (self._off, stamp_ns), None
+        return True
+
+    def cancel(self) -> None:
+        """The motors are off by the shell's own decision (not a watchdog): no span."""
+        self._off = None

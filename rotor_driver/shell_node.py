@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from rotor_base import contract
-from rotor_driver.kit import CommandGuard, Hardware, Sample, Watchdog
+from rotor_driver.kit import CommandGuard, Hardware, HeldSpan, Sample, Watchdog
 from rotor_ros.messages import joint_state
 from rotor_ros.qos import contract_qos
 
@@ -89,8 +89,7 @@ class PlantShell(Node):
         # The last span the watchdog (or a stalled sample loop) held the motors, once a
         # valid command turned them on: the stamps [ns] of the last sample published
         # when they went off and when they came on (``held_from``, ``held_to``).
-        self.held: tuple[int, int] | None = None
-        self._held_from: int | None = None
+        self.span = HeldSpan()
         self._hw_held: tuple[int, int] | None = None   # the back end's own, if it says
         self.command_publishers = 0
         self.plant_publishers = 0
@@ -198,10 +197,7 @@ class PlantShell(Node):
             except Exception as err:
                 failure = f"write failed: {type(err).__name__}: {err}"
             else:
-                if self._held_from is not None:
-                    self.held = (self._held_from, self.last_stamp)
-                    self._held_from = None
-                    came_on = True
+                came_on = self.span.on(self.last_stamp)
                 # A back end whose own watchdog (a firmware's) can hold the motors says
                 # so with an optional held() (docs/drivers.md): lost commands trip that
                 # one, not ours.
@@ -296,7 +292,7 @@ class PlantShell(Node):
                     with self._hw_lock:
                         if not self._closed and self.watchdog.expired(now):
                             self._motors_off_locked()
-                            self._held_from = self.last_stamp
+                            self.span.off(self.last_stamp)
                             tripped = True
                 if tripped:
                     self.publish_diagnostics()     # at once: when it tripped, not 2 Hz
@@ -332,7 +328,7 @@ class PlantShell(Node):
                 self.stalled = True
                 self._motors_off_locked()
                 if not self.watchdog.active:
-                    self._held_from = self.last_stamp
+                    self.span.off(self.last_stamp)
                 self.watchdog.force()
             self.get_logger().error(f"no sample for {late:.3f} s: motors off until samples "
                                     "resume")
@@ -368,7 +364,7 @@ class PlantShell(Node):
     def watchdog_values(self) -> dict[str, str]:
         """``watchdog_active``, ``watchdog_trips`` and the last span held, ``held_from``
         and ``held_to`` (ns, 0 before any; a lock-step emulator overrides)."""
-        spans = [h for h in (self.held, self._hw_held) if h is not None]
+        spans = [h for h in (self.span.last, self._hw_held) if h is not None]
         return {"watchdog_active": str(self.watchdog.active).lower(),
                 "watchdog_trips": str(self.watchdog.trips),
                 **held_values(max(spans, key=lambda h: h[1]) if spans else None)}

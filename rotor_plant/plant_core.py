@@ -18,7 +18,7 @@ import numpy as np
 from rotor_base.faults import FaultInjector, FaultParams
 from rotor_base.protocols import Rig
 from rotor_base.stamps import stamp_ns
-from rotor_driver.kit import CommandCounters, CommandGuard
+from rotor_driver.kit import CommandCounters, CommandGuard, HeldSpan
 
 R = TypeVar("R")
 
@@ -68,11 +68,7 @@ class PlantCore:
         self.last_command_t = -math.inf
         self.watchdog_active = True        # motors off until the first valid command
         self.finished = False
-        # The last span the watchdog held the motors, once a valid command turned them on
-        # again: (from, to), the stamps [ns] of the last sample taken when it tripped and
-        # when they came on (the plant's ``held_from``, ``held_to``; docs/contract.md).
-        self.held: tuple[int, int] | None = None
-        self._held_from: int | None = None
+        self.span = HeldSpan()              # the last span the watchdog held the motors
 
     @property
     def next_sample(self) -> float:
@@ -106,14 +102,19 @@ class PlantCore:
         self._apply(applied)
         return True
 
+    @property
+    def held(self) -> tuple[int, int] | None:
+        """The last span the watchdog held the motors, once a valid command turned them
+        on again: (from, to), the stamps [ns] of the last sample taken when it tripped
+        and when they came on (the plant's ``held_from``, ``held_to``)."""
+        return self.span.last
+
     def _last_sample_ns(self) -> int:
         return stamp_ns(max(self.k - 1, 0) * self.sample_period)
 
     def _apply(self, values: Sequence[float]) -> None:
         self.last_command_t = self.rig.t
-        if self._held_from is not None:
-            self.held = (self._held_from, self._last_sample_ns())
-            self._held_from = None
+        self.span.on(self._last_sample_ns())
         self.watchdog_active = False
         self.rig.set_voltage(*values)
         if self.faults is not None:
@@ -128,7 +129,7 @@ class PlantCore:
         self.rig.set_voltage(*([0.0] * self.n_inputs))
         self.watchdog_active = True
         self.last_command_t = -math.inf
-        self._held_from = None
+        self.span.cancel()
 
     def sense(self, reading: R) -> R | None:
         """The sensors' reading as published: the rig's, through the injected faults.
@@ -145,7 +146,7 @@ class PlantCore:
         if not self.watchdog_active and self.rig.t - self.last_command_t > self.command_timeout:
             self.watchdog_active = True
             self.counters.watchdog_trips += 1
-            self._held_from = self._last_sample_ns()
+            self.span.off(self._last_sample_ns())
             self.rig.set_voltage(*([0.0] * self.n_inputs))
 
     def _integrate_to(self, target: float) -> None:
